@@ -1,0 +1,219 @@
+"""Throughput benchmarks: our code side by side with raw MuJoCo on the same model and threads."""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import sys
+import time
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import batch as mjbatch
+from mujoco import rollout as mjrollout
+
+from legged_fault.config import ConfigError, apply_overrides
+from legged_fault.envs.simulator import SimCfg, make_simulator
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+_WARM = mujoco.mjtState.mjSTATE_WARMSTART.value
+_INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION.value
+
+
+def resolve_threads(threads: int) -> int:
+    return threads or len(os.sched_getaffinity(0))
+
+
+def _progress(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _rollout_state(model: mujoco.MjModel, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batch state rows (mjSTATE_INTEGRATION) as mujoco.rollout's full physics state and warm start."""
+    data = mujoco.MjData(model)
+    state = np.empty((len(rows), mujoco.mj_stateSize(model, _FULL)))
+    warm = np.empty((len(rows), model.nv))
+    for i, row in enumerate(rows):
+        mujoco.mj_setState(model, data, row, _INTEGRATION)
+        mujoco.mj_getState(model, data, state[i], _FULL)
+        mujoco.mj_getState(model, data, warm[i], _WARM)
+    return state, warm
+
+
+class _RawRollout:
+    """`mujoco.rollout` with its checks skipped and outputs preallocated: the engine's own pace."""
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nstep: int, threads: int):
+        self.models = [model] * num_envs
+        self.datas = [mujoco.MjData(model) for _ in range(threads)]
+        self.pool = mjrollout.Rollout(nthread=threads)
+        self.nstep = nstep
+        self.state = np.empty((num_envs, nstep, mujoco.mj_stateSize(model, _FULL)))
+        self.sensordata = np.empty((num_envs, nstep, model.nsensordata))
+
+    def run(self, rows: np.ndarray, control: np.ndarray) -> tuple[float, np.ndarray]:
+        initial_state, warm = _rollout_state(self.models[0], rows)
+        return _time(lambda: self._run(initial_state, warm, control))
+
+    def _run(self, initial_state: np.ndarray, warm: np.ndarray, control: np.ndarray) -> np.ndarray:
+        self.pool.rollout(
+            self.models, self.datas, initial_state, control, skip_checks=True, nstep=self.nstep,
+            initial_warmstart=warm, state=self.state, sensordata=self.sensordata,
+            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+        )
+        return self.state[:, -1]
+
+
+class _RawBatch:
+    """`mujoco.batch.Batch.rollout` of all substeps in one call: the batch engine's own pace."""
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nstep: int, threads: int):
+        self.batch = mjbatch.Batch(model, num_envs, nthread=threads)
+        self.nstep = nstep
+        self.out = {"qpos": np.empty((num_envs, nstep, model.nq))}
+
+    def mirror(self, batch: mjbatch.Batch, fields: tuple[str, ...]) -> None:
+        """Take another batch's per-env model fields (friction, mass, gains): the same physics."""
+        for name in fields:
+            self.batch.expand(name)[:] = batch.expand(name)
+        self.batch.set_const()
+
+    def run(self, rows: np.ndarray, control: np.ndarray) -> tuple[float, np.ndarray]:
+        self.batch.state[:] = rows
+        return _time(lambda: self.batch.rollout(self.nstep, control, record=("qpos",), out=self.out)["qpos"][:, -1])
+
+
+def _time(fn) -> tuple[float, object]:
+    start = time.perf_counter()
+    result = fn()
+    return time.perf_counter() - start, result
+
+
+def make_terrain(preset: str, seed: int = 0):
+    from legged_fault.envs.terrain import Terrain, TerrainCfg
+
+    return Terrain(TerrainCfg(preset=preset, seed=seed))
+
+
+def bench_sim(num_envs: int = 1024, threads: int = 0, terrain: str = "flat", trials: int = 5, steps: int = 25,
+              as_json: bool = False, overrides: list[str] | None = None) -> dict:
+    """Median throughput of our simulator and of raw MuJoCo replaying the same controls."""
+    if trials < 1 or steps < 1:
+        raise ConfigError(f"trials and steps must be >= 1, got {trials} and {steps}")
+    cfg = apply_overrides(SimCfg(num_envs=num_envs, threads=threads), overrides or [])
+    nthread = resolve_threads(cfg.threads)
+    cfg.threads = nthread
+    _progress(f"bench sim: {cfg.num_envs} envs, {nthread} threads, terrain {terrain!r}: building")
+    sim = make_simulator(cfg, make_terrain(terrain, cfg.seed))
+    n, dec = cfg.num_envs, cfg.decimation
+    rng = np.random.default_rng(cfg.seed)
+    default = torch.tensor(cfg.robot.default_joint_pos, dtype=torch.float64)
+    # actions uniform in [-1, 1] at the usual action scale 0.25 rad: a policy at the start of training
+    targets = lambda: default + 0.25 * torch.from_numpy(rng.uniform(-1, 1, (steps, n, 12)))  # noqa: E731
+    for q in targets()[:10]:  # leave the spawn transient
+        sim.step(q)
+    raws = {"rollout": _RawRollout(sim.model, n, steps * dec, nthread), "batch": _RawBatch(sim.model, n, steps * dec, nthread)}
+    times: dict[str, list[float]] = {"ours": [], "rollout": [], "batch": []}
+    deviation = 0.0
+    for trial in range(trials):
+        q_des = targets()
+        start = sim.batch.state.copy()
+        unstable = np.zeros(n, dtype=bool)
+
+        def ours() -> None:
+            for q in q_des:
+                unstable[:] |= sim.step(q).numpy()
+
+        elapsed, _ = _time(ours)
+        times["ours"].append(elapsed)
+        ours_qpos = sim.qpos.numpy().copy()
+        # our controls per substep: q_des held over the decimation substeps
+        control = np.ascontiguousarray(np.repeat(q_des.numpy().transpose(1, 0, 2), dec, axis=1))
+        for name, raw in raws.items():
+            elapsed, final = raw.run(start, control)
+            times[name].append(elapsed)
+            final_qpos = final[:, 1 : 1 + sim.model.nq] if name == "rollout" else final
+            ok = ~unstable
+            deviation = max(deviation, float(np.abs(final_qpos[ok] - ours_qpos[ok]).max(initial=0.0)))
+        _progress(f"  trial {trial + 1}/{trials}: ours {n * steps * dec / times['ours'][-1]:,.0f}, "
+                  f"rollout {n * steps * dec / times['rollout'][-1]:,.0f}, "
+                  f"batch {n * steps * dec / times['batch'][-1]:,.0f} physics steps/s")
+
+    def rates(name: str) -> dict:
+        median = statistics.median(times[name])
+        return {"physics_steps_per_s": n * steps * dec / median, "policy_steps_per_s": n * steps / median}
+
+    result = {
+        "num_envs": n, "threads": nthread, "terrain": terrain, "trials": trials, "policy_steps_per_trial": steps,
+        "ours": rates("ours"), "raw_rollout": rates("rollout"), "raw_batch": rates("batch"),
+    }
+    limit = max(result["raw_rollout"]["physics_steps_per_s"], result["raw_batch"]["physics_steps_per_s"])
+    result["ratio"] = result["ours"]["physics_steps_per_s"] / limit
+    result["ratio_vs_rollout"] = result["ours"]["physics_steps_per_s"] / result["raw_rollout"]["physics_steps_per_s"]
+    result["replay_max_abs_diff"] = deviation
+    if as_json:
+        print(json.dumps(result))
+    else:
+        for name in ("ours", "raw_rollout", "raw_batch"):
+            r = result[name]
+            print(f"{name:12s} {r['physics_steps_per_s']:>12,.0f} physics steps/s {r['policy_steps_per_s']:>10,.0f} policy steps/s")
+        print(f"ratio ours / fastest raw: {result['ratio']:.3f}  (vs mujoco.rollout: {result['ratio_vs_rollout']:.3f});"
+              f" replay deviation {deviation:.1e}")
+    return result
+
+
+def bench_env(num_envs: int = 1024, threads: int = 0, terrain: str = "curriculum", trials: int = 5, steps: int = 25,
+              as_json: bool = False, overrides: list[str] | None = None) -> dict:
+    """Median throughput of the full task step and of raw MuJoCo replaying its joint targets."""
+    from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
+    from legged_fault.envs.terrain import TerrainCfg
+
+    if trials < 1 or steps < 1:
+        raise ConfigError(f"trials and steps must be >= 1, got {trials} and {steps}")
+    cfg = TaskCfg(terrain=TerrainCfg(preset=terrain))
+    cfg.sim.num_envs, cfg.sim.threads = num_envs, threads
+    apply_overrides(cfg, overrides or [])
+    nthread = cfg.sim.threads = resolve_threads(cfg.sim.threads)
+    _progress(f"bench env: {num_envs} envs, {nthread} threads, terrain {terrain!r}: building")
+    env = FaultLocomotionEnv(cfg)
+    sim, n, dec = env.sim, env.num_envs, env.sim.decimation
+    gen = torch.Generator().manual_seed(cfg.seed)
+    actions = lambda: 2 * torch.rand(steps, n, 12, generator=gen) - 1  # noqa: E731
+    for a in actions()[:10]:
+        env.step(a)
+    raw = _RawBatch(sim.model, n, steps * dec, nthread)
+    times: dict[str, list[float]] = {"ours": [], "batch": []}
+    ctrl = np.empty((steps, n, 12))
+    for trial in range(trials):
+        batch_actions = actions()
+        raw.mirror(sim.batch, ("actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "geom_friction",
+                               "body_mass", "body_ipos"))
+        start = sim.batch.state.copy()
+
+        def ours() -> None:
+            for t, a in enumerate(batch_actions):
+                env.step(a)
+                ctrl[t] = sim.batch.bind("ctrl")
+
+        elapsed, _ = _time(ours)
+        times["ours"].append(elapsed)
+        control = np.ascontiguousarray(np.repeat(ctrl.transpose(1, 0, 2), dec, axis=1))
+        elapsed, _ = raw.run(start, control)
+        times["batch"].append(elapsed)
+        _progress(f"  trial {trial + 1}/{trials}: task {n * steps / times['ours'][-1]:,.0f}, "
+                  f"raw {n * steps / times['batch'][-1]:,.0f} policy steps/s")
+    med = {k: statistics.median(v) for k, v in times.items()}
+    result = {
+        "num_envs": n, "threads": nthread, "terrain": terrain, "trials": trials, "policy_steps_per_trial": steps,
+        "task_policy_steps_per_s": n * steps / med["ours"], "raw_policy_steps_per_s": n * steps / med["batch"],
+        "ratio": med["batch"] / med["ours"],
+    }
+    if as_json:
+        print(json.dumps(result))
+    else:
+        print(f"task step   {result['task_policy_steps_per_s']:>10,.0f} policy steps/s")
+        print(f"raw MuJoCo  {result['raw_policy_steps_per_s']:>10,.0f} policy steps/s (same model, terrain, threads)")
+        print(f"ratio task / raw: {result['ratio']:.3f}")
+    return result

@@ -1,0 +1,101 @@
+"""Dataclass configs: dotted-key overrides, validation errors that name the allowed values."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """Bad user input: the message is one line naming the problem and the allowed values."""
+
+
+def check_range(name: str, lo_hi: tuple[float, float]) -> None:
+    lo, hi = lo_hi
+    if lo > hi:
+        raise ConfigError(f"{name}: min {lo} > max {hi}; a range is (min, max) with min <= max")
+
+
+def check_positive(name: str, value: float) -> None:
+    if not value > 0:
+        raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def field_names(cfg: Any) -> list[str]:
+    return [f.name for f in dataclasses.fields(cfg)]
+
+
+def _parse(text: str, current: Any) -> Any:
+    """Parse a command-line value into the type of the field it replaces."""
+    kind = type(current)
+    if isinstance(current, bool):
+        if text.lower() in ("1", "true", "yes", "on"):
+            return True
+        if text.lower() in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"expected a boolean (true/false), got {text!r}")
+    if isinstance(current, (int, float)) and not isinstance(current, bool):
+        try:
+            return kind(text)
+        except ValueError:
+            raise ConfigError(f"expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+    if isinstance(current, tuple):
+        parts = [p for p in text.strip("()[] ").split(",") if p.strip()]
+        try:
+            return tuple(type(c)(p) for c, p in zip(current, parts, strict=True))
+        except (ValueError, TypeError):
+            raise ConfigError(f"expected {len(current)} comma-separated values, got {text!r}") from None
+    return text
+
+
+def override(cfg: Any, key: str, value: Any) -> None:
+    """Set a dotted field (`randomization.foot_friction`) of a nested dataclass config."""
+    *path, last = key.split(".")
+    node = cfg
+    for i, part in enumerate(path + [last]):
+        allowed = field_names(node)
+        if part not in allowed:
+            where = ".".join(path[:i]) or type(cfg).__name__
+            raise ConfigError(f"unknown config key {key!r}: {where} has {', '.join(allowed)}")
+        if part != last or i < len(path):
+            node = getattr(node, part)
+    current = getattr(node, last)
+    if dataclasses.is_dataclass(current):
+        raise ConfigError(f"config key {key!r} is a group: set one of {', '.join(field_names(current))}")
+    if isinstance(value, str) and not isinstance(current, str):
+        try:
+            value = _parse(value, current)
+        except ConfigError as exc:
+            raise ConfigError(f"{key}: {exc}") from None
+    setattr(node, last, value)
+
+
+def apply_overrides(cfg: Any, pairs: list[str] | dict[str, Any]) -> Any:
+    """Apply `key=value` strings (or a dict), then re-run each dataclass's validation."""
+    items = pairs.items() if isinstance(pairs, dict) else (_split(p) for p in pairs)
+    for key, value in items:
+        override(cfg, key, value)
+    validate(cfg)
+    return cfg
+
+
+def _split(pair: str) -> tuple[str, str]:
+    if "=" not in pair:
+        raise ConfigError(f"override {pair!r} must be KEY=VALUE, e.g. randomization.foot_friction=0.4,1.0")
+    key, value = pair.split("=", 1)
+    return key.strip(), value.strip()
+
+
+def validate(cfg: Any) -> None:
+    """Run __post_init__ checks of a config tree after fields were changed."""
+    for f in dataclasses.fields(cfg):
+        child = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(child):
+            validate(child)
+    post = getattr(cfg, "__post_init__", None)
+    if post is not None:
+        post()
+
+
+def to_dict(cfg: Any) -> dict:
+    return dataclasses.asdict(cfg)

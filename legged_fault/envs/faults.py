@@ -1,0 +1,222 @@
+"""Joint faults (paper section II-B): locked joints, weakened motors, and the failure curriculum.
+
+A locked joint clips q_des to q_cen +- q_thr, so the PD holds it near q_cen (under load it
+deflects, as a real brake-locked servo does); a weakened motor scales its torque by k_tau
+after the limit clip. Both act through the simulator's target bounds and torque scales.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from legged_fault.config import ConfigError, check_positive
+from legged_fault.envs.robot import JOINT_NAMES, joint_index
+
+FAULT_KINDS = ("locked", "weakened")
+HEALTHY, LOCKED, WEAKENED = 0, 1, 2
+
+
+@dataclass
+class FaultCfg:
+    fault_probability: float = 0.5  # paper: each env normal or faulty
+    locked_probability: float = 0.5  # of a faulty joint; the rest are weakened motors
+    lock_threshold: float = 0.05  # q_thr, rad (paper)
+    max_faulty_joints: int = 1  # paper: 1; more faults several joints of an env at once
+    onset: tuple[float, float] = (0.0, 0.0)  # s after reset, uniform; (0, 0): faulty from the start (paper)
+    # failure curriculum (paper): q_cen ~ U(q_L, q_U), k_tau ~ U(k_L, k_max), widened when the
+    # task reward per step of the episodes finished since the last update passes the threshold
+    curriculum: bool = True
+    delta_q: float = 0.05  # rad
+    delta_k: float = 0.0125
+    k_max: float = 0.25
+    reward_threshold: float = 0.7  # fraction of the task reward's per-step maximum
+    update_interval: int = 24  # policy steps between updates: one rsl-rl iteration at its default
+
+    def __post_init__(self) -> None:
+        for name in ("fault_probability", "locked_probability"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"faults.{name} must be in [0, 1], got {getattr(self, name)}")
+        if not 1 <= self.max_faulty_joints <= len(JOINT_NAMES):
+            raise ConfigError(f"faults.max_faulty_joints must be in 1..{len(JOINT_NAMES)}, got {self.max_faulty_joints}")
+        if not 0.0 <= self.onset[0] <= self.onset[1]:
+            raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
+        if not 0.0 <= self.k_max <= 1.0:
+            raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
+        for name in ("lock_threshold", "update_interval"):
+            check_positive(f"faults.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class JointFault:
+    """One forced fault: `value` is q_cen (locked; None = default angle, "hold" = angle at onset) or k_tau."""
+
+    joint: int
+    kind: str
+    value: float | str | None = None
+
+
+@dataclass
+class FaultScenario:
+    faults: list[JointFault] = field(default_factory=list)  # empty: no fault
+    onset: float = 0.0
+
+
+def parse_fault(spec: str, joint_ranges: torch.Tensor) -> list[JointFault]:
+    """`FR_calf:locked`, `FR_calf:locked:-1.2`, `FR_calf:locked:hold`, `RR_thigh:weakened:0.0`, `none`."""
+    if spec.strip().lower() == "none":
+        return []
+    parts = spec.split(":")
+    if len(parts) not in (2, 3):
+        raise ConfigError(f"fault {spec!r} must be JOINT:KIND[:VALUE] or none, e.g. FR_calf:locked:hold")
+    joint, kind = joint_index(parts[0]), parts[1]
+    if kind not in FAULT_KINDS:
+        raise ConfigError(f"unknown fault kind {kind!r}; allowed: {', '.join(FAULT_KINDS)}")
+    if len(parts) == 2:
+        return [JointFault(joint, kind, None if kind == "locked" else 0.0)]
+    text = parts[2]
+    if kind == "locked" and text == "hold":
+        return [JointFault(joint, kind, "hold")]
+    try:
+        value = float(text)
+    except ValueError:
+        allowed = "a q_cen in rad or 'hold'" if kind == "locked" else "a k_tau in [0, 1]"
+        raise ConfigError(f"fault value {text!r} of {parts[0]}:{kind} must be {allowed}") from None
+    if kind == "locked":
+        lo, hi = joint_ranges[joint].tolist()
+        if not lo <= value <= hi:
+            raise ConfigError(f"q_cen {value} of {parts[0]} is outside its joint range [{lo}, {hi}] rad")
+    elif not 0.0 <= value <= 1.0:
+        raise ConfigError(f"k_tau {value} of {parts[0]} is outside [0, 1]")
+    return [JointFault(joint, kind, value)]
+
+
+def parse_scenario(specs: list[str], onset: float, joint_ranges: torch.Tensor) -> FaultScenario:
+    faults = [f for spec in specs for f in parse_fault(spec, joint_ranges)]
+    if len({f.joint for f in faults}) != len(faults):
+        raise ConfigError("a joint can carry one fault at a time; got " + ", ".join(specs))
+    if onset < 0:
+        raise ConfigError(f"fault onset must be >= 0 s, got {onset}")
+    return FaultScenario(faults, onset)
+
+
+class FailureCurriculum:
+    """The sampling ranges of q_cen (per joint) and k_tau, widened as the policy succeeds."""
+
+    def __init__(self, cfg: FaultCfg, default_pos: torch.Tensor, joint_ranges: torch.Tensor):
+        self.cfg = cfg
+        self.q_min, self.q_max = joint_ranges[:, 0].clone(), joint_ranges[:, 1].clone()
+        start = cfg.k_max if cfg.curriculum else 0.0
+        self.q_low = default_pos.clone() if cfg.curriculum else self.q_min.clone()
+        self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
+        self.k_low = torch.tensor(start)
+        self.level = 0  # number of widenings so far
+
+    def update(self, task_reward_per_step: float, max_per_step: float) -> bool:
+        """Widen once if the finished episodes' task reward per step passed the threshold."""
+        if not self.cfg.curriculum or task_reward_per_step <= self.cfg.reward_threshold * max_per_step:
+            return False
+        self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
+        self.q_high = torch.minimum(self.q_high + self.cfg.delta_q, self.q_max)
+        self.k_low = torch.clamp(self.k_low - self.cfg.delta_k, min=0.0)
+        self.level += 1
+        return True
+
+    def state_dict(self) -> dict:
+        return {"q_low": self.q_low, "q_high": self.q_high, "k_low": self.k_low, "level": self.level}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.q_low, self.q_high = state["q_low"].clone(), state["q_high"].clone()
+        self.k_low, self.level = state["k_low"].clone(), int(state["level"])
+
+
+class JointFaults:
+    """Per-env fault state: which joints fail, how, from when; applied to the simulator."""
+
+    def __init__(self, cfg: FaultCfg, sim, default_pos: torch.Tensor, joint_ranges: torch.Tensor,
+                 generator: torch.Generator):
+        n, dev = sim.num_envs, default_pos.device
+        self.cfg, self.sim, self._gen = cfg, sim, generator
+        self.default_pos = default_pos
+        self.curriculum = FailureCurriculum(cfg, default_pos.cpu(), joint_ranges.cpu())
+        self.scenario: FaultScenario | None = None
+        self.kind = torch.zeros(n, 12, dtype=torch.long, device=dev)
+        self.q_cen = default_pos.expand(n, 12).clone()
+        self.k_tau = torch.ones(n, 12, device=dev)
+        self.hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
+        self.onset = torch.zeros(n, device=dev)
+        self.active = torch.zeros(n, dtype=torch.bool, device=dev)
+
+    @property
+    def vector(self) -> torch.Tensor:
+        """The true fault vector f_t (N, 12): 1 on a failed joint once its fault has set in."""
+        return ((self.kind != HEALTHY) & self.active[:, None]).float()
+
+    def force(self, scenario: FaultScenario | None) -> None:
+        """Give every env this scenario at its resets (None: sample as in training)."""
+        self.scenario = scenario
+
+    def sample(self, env_ids: torch.Tensor) -> None:
+        """Draw the faults of envs that are being reset; they are healthy until update() sees their onset."""
+        n = len(env_ids)
+        if n == 0:
+            return
+        dev = self.kind.device
+        kind = torch.zeros(n, 12, dtype=torch.long, device=dev)
+        q_cen = self.default_pos.expand(n, 12).clone()
+        k_tau = torch.ones(n, 12, device=dev)
+        hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
+        if self.scenario is not None:
+            for f in self.scenario.faults:
+                kind[:, f.joint] = LOCKED if f.kind == "locked" else WEAKENED
+                if f.kind == "locked":
+                    hold[:, f.joint] = f.value == "hold"
+                    if isinstance(f.value, float):
+                        q_cen[:, f.joint] = f.value
+                else:
+                    k_tau[:, f.joint] = float(f.value)
+            onset = torch.full((n,), self.scenario.onset, device=dev)
+        else:
+            cfg, cur = self.cfg, self.curriculum
+            u = lambda *shape: torch.rand(*shape, device=dev, generator=self._gen)  # noqa: E731
+            faulty = u(n) < cfg.fault_probability
+            count = 1 + (u(n) * cfg.max_faulty_joints).long().clamp(max=cfg.max_faulty_joints - 1)
+            rank = u(n, 12).argsort(dim=1).argsort(dim=1)  # a random permutation's ranks per env
+            chosen = faulty[:, None] & (rank < count[:, None])
+            locked = u(n, 12) < cfg.locked_probability
+            kind[chosen & locked] = LOCKED
+            kind[chosen & ~locked] = WEAKENED
+            q_low, q_high = cur.q_low.to(dev), cur.q_high.to(dev)
+            q_cen = torch.where(kind == LOCKED, q_low + (q_high - q_low) * u(n, 12), q_cen)
+            k_low = cur.k_low.to(dev)
+            k_tau = torch.where(kind == WEAKENED, k_low + (cfg.k_max - k_low) * u(n, 12), k_tau)
+            onset = cfg.onset[0] + (cfg.onset[1] - cfg.onset[0]) * u(n)
+        self.kind[env_ids], self.q_cen[env_ids], self.k_tau[env_ids] = kind, q_cen, k_tau
+        self.hold[env_ids], self.onset[env_ids] = hold, onset
+        self.active[env_ids] = False
+        later = env_ids[onset > 0]  # healthy until their onset; the rest set in at update(), now
+        if len(later):
+            self._apply(later)
+
+    def update(self, episode_time: torch.Tensor, joint_pos: torch.Tensor) -> None:
+        """Set in the faults whose onset time has come (a `hold` lock takes the angle of now)."""
+        starting = (~self.active & (episode_time >= self.onset)).nonzero().flatten()
+        if len(starting) == 0:
+            return
+        held = self.hold[starting]
+        self.q_cen[starting] = torch.where(held, joint_pos[starting], self.q_cen[starting])
+        self.active[starting] = True
+        self._apply(starting)
+
+    def _apply(self, env_ids: torch.Tensor) -> None:
+        active = self.active[env_ids, None]
+        locked = (self.kind[env_ids] == LOCKED) & active
+        weakened = (self.kind[env_ids] == WEAKENED) & active
+        inf = torch.full_like(self.q_cen[env_ids], float("inf"))
+        thr = self.cfg.lock_threshold
+        low = torch.where(locked, self.q_cen[env_ids] - thr, -inf)
+        high = torch.where(locked, self.q_cen[env_ids] + thr, inf)
+        scale = torch.where(weakened, self.k_tau[env_ids], torch.ones_like(inf))
+        self.sim.set_target_bounds(env_ids, low, high)
+        self.sim.set_torque_scale(env_ids, scale)

@@ -1,0 +1,347 @@
+"""The fault-aware locomotion task (paper sections II-A, II-B) as an rsl-rl VecEnv.
+
+One step: actions -> joint targets -> `decimation` physics steps -> task state -> rewards ->
+terminations -> observations -> resets (curricula, new faults, commands, spawn).
+Observation groups: `policy` o_t (45), `history` (H x 45, newest first), `privileged` (clean o_t,
+v_t, f_t, d_t, height scan), and the estimator targets `base_lin_vel` (body frame, m/s) and
+`fault` (the true f_t).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from legged_fault.config import ConfigError, check_positive
+from legged_fault.envs import observations as obs_terms
+from legged_fault.envs.commands import CommandCfg, VelocityCommands
+from legged_fault.envs.disturbances import PushCfg, Pushes
+from legged_fault.envs.faults import FaultCfg, FaultScenario, JointFaults
+from legged_fault.envs.math_utils import rotate_inverse, yaw, yaw_quat
+from legged_fault.envs.observations import History, ObservationCfg
+from legged_fault.envs.rewards import TASK_TERMS, RewardCfg
+from legged_fault.envs.simulator import PhysicsRandomizationCfg, SimCfg, make_simulator
+from legged_fault.envs.terrain import Terrain, TerrainCfg
+from legged_fault.envs.terrain_curriculum import TerrainCurriculum
+
+FOOT_RADIUS = 0.023  # m, the Go1's foot sphere
+
+
+def training_randomization() -> PhysicsRandomizationCfg:
+    """Domain randomisation commonly used for the Go1 (DESIGN.md section 5)."""
+    return PhysicsRandomizationCfg(
+        foot_friction=(0.2, 1.25), added_trunk_mass=(-1.0, 2.0), trunk_com_offset=(-0.02, 0.02),
+        motor_strength=(0.9, 1.1), kp_factor=(0.9, 1.1), kd_factor=(0.9, 1.1),
+    )
+
+
+def task_sim() -> SimCfg:
+    return SimCfg(randomization=training_randomization())
+
+
+@dataclass
+class TerminationCfg:
+    contact_force: float = 1.0  # N on the trunk or a knee (thigh) ends the episode
+    max_tilt: float = 1.0  # rad between the trunk's z axis and the vertical
+
+
+@dataclass
+class TaskCfg:
+    device: str = "cpu"
+    seed: int = 0
+    episode_length: float = 20.0  # s (DreamWaQ)
+    action_scale: float = 0.25  # q_des = q_def + action_scale * a (legged_gym-style Go1)
+    action_clip: float = 10.0
+    action_latency: bool = False  # apply the previous step's action (sim-to-real)
+    # the Go1's measured standing height and body-frame foot height at the default pose
+    # (tests/test_task.py checks both against the simulator)
+    base_height_target: float = 0.283  # m
+    standing_foot_z: float = -0.26  # m
+    spawn_xy_noise: float = 0.5  # m around the tile centre, inside its 2 m platform
+    max_init_level: int = 0
+    auto_reset: bool = True  # reset finished envs inside step (rsl-rl); the gymnasium adapter resets itself
+    sim: SimCfg = field(default_factory=task_sim)
+    terrain: TerrainCfg = field(default_factory=TerrainCfg)
+    commands: CommandCfg = field(default_factory=CommandCfg)
+    observations: ObservationCfg = field(default_factory=ObservationCfg)
+    rewards: RewardCfg = field(default_factory=RewardCfg)
+    faults: FaultCfg = field(default_factory=FaultCfg)
+    pushes: PushCfg = field(default_factory=PushCfg)
+    terminations: TerminationCfg = field(default_factory=TerminationCfg)
+
+    def __post_init__(self) -> None:
+        for name in ("episode_length", "action_scale", "action_clip"):
+            check_positive(name, getattr(self, name))
+        if self.device != "cpu" and not self.device.startswith("cuda"):
+            raise ConfigError(f"device {self.device!r} is unknown; allowed: cpu, cuda, cuda:N")
+
+
+class FaultLocomotionEnv(VecEnv):
+    def __init__(self, cfg: TaskCfg):
+        self.cfg = cfg
+        self.device = torch.device(cfg.device)
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise ConfigError("device cuda was asked for but torch sees no CUDA device; allowed here: cpu")
+        cfg.sim.seed = cfg.seed
+        self.terrain = Terrain(cfg.terrain)
+        self.sim = make_simulator(cfg.sim, self.terrain)
+        self.num_envs, self.num_actions = self.sim.num_envs, 12
+        self.dt = self.sim.dt
+        self.max_episode_length = int(round(cfg.episode_length / self.dt))
+        n, dev = self.num_envs, self.device
+        self._gen = torch.Generator(device=dev).manual_seed(cfg.seed)
+        self.default_joint_pos = torch.tensor(cfg.sim.robot.default_joint_pos, device=dev)
+        self.joint_ranges = torch.as_tensor(self.sim.model.jnt_range[1:], dtype=torch.float32, device=dev)
+        self.hip_xy = torch.tensor(
+            [[0.1881 * sx, 0.12675 * sy] for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1))], device=dev
+        )  # each leg's vertical line at the default pose: hip joint x, thigh joint y (DESIGN.md section 4)
+        self.curriculum = TerrainCurriculum(self.terrain, n, cfg.max_init_level, cfg.seed, dev)
+        self.commands = VelocityCommands(cfg.commands, n, dev, self._gen)
+        self.faults = JointFaults(cfg.faults, self.sim, self.default_joint_pos, self.joint_ranges, self._gen)
+        self.pushes = Pushes(cfg.pushes, n, dev, self._gen)
+        self._scan_points = obs_terms.scan_grid(cfg.observations, dev)
+        self._gravity = torch.tensor([0.0, 0.0, -1.0], device=dev).expand(n, 3)
+        self.reward_names = list(cfg.rewards.terms)
+        self._reward_dt = torch.tensor([t.weight * self.dt for t in cfg.rewards.terms.values()], device=dev)
+        self._task_terms = torch.tensor([name in TASK_TERMS for name in self.reward_names], device=dev)
+        self.task_reward_max = float(self._reward_dt[self._task_terms].sum())
+
+        zeros = lambda *shape, **kw: torch.zeros(n, *shape, device=dev, **kw)  # noqa: E731
+        self.actions, self.last_actions, self.last_last_actions = zeros(12), zeros(12), zeros(12)
+        self.applied_actions = zeros(12)
+        self.last_joint_vel = zeros(12)
+        self.feet_air_time, self.last_contacts = zeros(4), zeros(4, dtype=torch.bool)
+        self.episode_length_buf = zeros(dtype=torch.long)
+        self.spawn_xy = zeros(2)
+        self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
+        self._finished_task_reward, self._finished_episodes, self._unstable_resets = 0.0, 0, 0
+        self._steps = 0
+        self.history = History(n, cfg.observations.history_length, 45, dev)
+        self._reset_envs(torch.arange(n, device=dev))
+        self._refresh()
+        self._obs = self._observe_all()
+        self.history.fill(torch.arange(n, device=dev), self._obs["policy_now"])
+        self._obs = self._groups(self._obs)
+
+    # --- the task state, recomputed after every physics step ---
+    def _scan_xy(self, env_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """(n, P, 2) world xy of the height scan points, turned with each trunk's heading."""
+        quat, base = (self.base_quat, self.base_pos) if env_ids is None else (self.base_quat[env_ids], self.base_pos[env_ids])
+        heading = yaw(quat)[:, None]
+        c, s = torch.cos(heading), torch.sin(heading)
+        px, py = self._scan_points[:, 0], self._scan_points[:, 1]
+        x = torch.addcmul(base[:, 0:1], c, px).sub_(s * py)
+        y = torch.addcmul(base[:, 1:2], s, px).add_(c * py)
+        return torch.stack([x, y], -1)
+
+    def _body_state(self, rows) -> dict[str, torch.Tensor]:
+        """What the observations need of the trunk and joints, for all envs or some rows."""
+        qpos = self.sim.qpos[rows].to(self.device, torch.float32)
+        qvel = self.sim.qvel[rows].to(self.device, torch.float32)
+        quat = qpos[:, 3:7]
+        return {
+            "base_pos": qpos[:, :3], "base_quat": quat,
+            "base_lin_vel": rotate_inverse(quat, qvel[:, :3]),
+            "base_ang_vel": qvel[:, 3:6],  # MuJoCo's free joint: already in the body frame
+            "projected_gravity": rotate_inverse(quat, self._gravity[: len(quat)]),
+            "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:],
+        }
+
+    def _refresh(self) -> None:
+        """Recompute the task state from the simulator after a step."""
+        sim, dev = self.sim, self.device
+        for name, value in self._body_state(slice(None)).items():
+            setattr(self, name, value)
+        self.joint_torque = sim.joint_torque.to(dev, torch.float32)
+        foot_pos = sim.foot_pos.to(dev, torch.float32)
+        self.foot_vel = sim.foot_vel.to(dev, torch.float32)
+        self.foot_force = sim.foot_force.to(dev, torch.float32)
+        self.body_contact_force = sim.body_contact_force.to(dev, torch.float32)
+        self.foot_pos_body = rotate_inverse(self.base_quat, foot_pos - self.base_pos[:, None])
+        # one height query for the scan, the feet and the trunk
+        points = torch.cat([self._scan_xy(), foot_pos[..., :2], self.base_pos[:, None, :2]], dim=1)
+        heights = self.terrain.height_at(points)
+        p = self._scan_points.shape[0]
+        self.scan_heights = heights[:, :p]
+        self.foot_height = foot_pos[..., 2] - heights[:, p : p + 4] - FOOT_RADIUS
+        self.base_height = self.base_pos[:, 2] - heights[:, -1]
+        faulty_leg = self.faults.vector.view(-1, 4, 3).any(-1)
+        self.normal_legs = ~faulty_leg
+        self.faulty_leg_joints = faulty_leg.repeat_interleave(3, dim=1).float()
+
+    def _refresh_rows(self, env_ids: torch.Tensor) -> None:
+        """After resets: the observed state of the new episodes only (rewards wait for the next step)."""
+        for name, value in self._body_state(env_ids.cpu()).items():
+            getattr(self, name)[env_ids] = value
+        self.scan_heights[env_ids] = self.terrain.height_at(self._scan_xy(env_ids))
+
+    def _update_contacts(self) -> torch.Tensor:
+        contact = self.foot_force > 1.0
+        contact_filt = contact | self.last_contacts  # MuJoCo contacts flicker on rough ground
+        self.last_contacts = contact
+        self.first_contact = (self.feet_air_time > 0) & contact_filt
+        self.feet_air_time = self.feet_air_time + self.dt
+        return contact_filt
+
+    # --- VecEnv ---
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        cfg = self.cfg
+        self.last_last_actions, self.last_actions = self.last_actions, self.actions
+        self.actions = actions.to(self.device).clamp(-cfg.action_clip, cfg.action_clip)
+        applied = self.applied_actions if cfg.action_latency else self.actions
+        self.applied_actions = self.actions
+        self.last_joint_vel = self.joint_vel
+        if self.pushes.update(self.dt):
+            self.sim.set_push_force(self.pushes.force)
+        unstable = self.sim.step(self.default_joint_pos + cfg.action_scale * applied).to(self.device)
+        self.episode_length_buf += 1
+        self._steps += 1
+        self._refresh()
+        self.faults.update(self.episode_length_buf * self.dt, self.joint_pos)
+        self.commands.update(self.dt)
+        contact_filt = self._update_contacts()
+        rewards = self._rewards()
+        self.feet_air_time = self.feet_air_time * ~contact_filt
+
+        time_outs = self.episode_length_buf >= self.max_episode_length
+        fell = (self.body_contact_force > cfg.terminations.contact_force).any(1)
+        fell |= self.projected_gravity[:, 2] > -torch.cos(torch.tensor(cfg.terminations.max_tilt))
+        dones = time_outs | fell | unstable
+        self._unstable_resets += int(unstable.sum())
+
+        observed = self._observe_all()
+        extras = {"time_outs": time_outs, "terminal_obs": observed["policy_now"].clone()}
+        done_ids = dones.nonzero().flatten()
+        if cfg.auto_reset and len(done_ids):
+            extras["log"] = self._reset_envs(done_ids)
+            self._refresh_rows(done_ids)
+            again = self._observe_all(done_ids)
+            for key in observed:
+                observed[key][done_ids] = again[key]
+        self.history.push(observed["policy_now"])
+        if cfg.auto_reset and len(done_ids):
+            self.history.fill(done_ids, observed["policy_now"][done_ids])
+        if self._steps % cfg.faults.update_interval == 0:
+            self._update_failure_curriculum()
+        self._obs = self._groups(observed)
+        return self._obs, rewards, dones.long(), extras
+
+    def _rewards(self) -> torch.Tensor:
+        values = torch.stack([term.func(self, **term.params) for term in self.cfg.rewards.terms.values()], 1)
+        values.mul_(self._reward_dt)
+        self.episode_sums += values
+        total = values.sum(1)
+        return total.clamp(min=0.0) if self.cfg.rewards.only_positive else total
+
+    def _observe_all(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Every observation group of all envs, or of some rows."""
+        ocfg = self.cfg.observations
+        noise = self._gen if ocfg.noise else None
+        clean = obs_terms.compute(ocfg.policy, self, ocfg.noise_level, None, rows)
+        every = slice(None) if rows is None else rows
+        return {
+            "policy_now": clean if noise is None else obs_terms.compute(ocfg.policy, self, ocfg.noise_level, noise, rows),
+            "privileged": torch.cat([clean, obs_terms.compute(ocfg.privileged, self, 0.0, None, rows)], dim=1),
+            "base_lin_vel": self.base_lin_vel[every].clone(),
+            "fault": self.faults.vector[every],
+        }
+
+    def _groups(self, observed: dict[str, torch.Tensor]) -> TensorDict:
+        groups = {
+            "policy": observed["policy_now"],
+            "history": self.history.flat(),
+            "privileged": observed["privileged"],
+            "base_lin_vel": observed["base_lin_vel"],
+            "fault": observed["fault"],
+        }
+        return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
+
+    # --- resets and curricula ---
+    def reset_envs(self, env_ids: torch.Tensor) -> dict:
+        """Reset some envs now (outside step); returns the finished episodes' log."""
+        env_ids = env_ids.to(self.device)
+        log = self._reset_envs(env_ids)
+        self._refresh_rows(env_ids)
+        fresh = self._observe_all()
+        self.history.fill(env_ids, fresh["policy_now"][env_ids])
+        self._obs = self._groups(fresh)
+        return log
+
+    def _reset_envs(self, env_ids: torch.Tensor) -> dict:
+        """Start new episodes for env_ids; the caller refreshes the task state afterwards."""
+        n = len(env_ids)
+        log = {}
+        if self._steps > 0:
+            log = self._episode_log(env_ids)
+            walked = (self.base_pos[env_ids, :2] - self.spawn_xy[env_ids]).norm(dim=1)
+            commanded = self.commands.command[env_ids, :2].norm(dim=1) * self.episode_length_buf[env_ids] * self.dt
+            if not self.terrain.is_flat:
+                self.curriculum.update(env_ids, walked, commanded)
+        origin = self.curriculum.origins(env_ids)
+        u = torch.rand(n, 3, device=self.device, generator=self._gen)
+        qpos, qvel = self.sim.standing_state(n)
+        xy = origin[:, :2] + self.cfg.spawn_xy_noise * (2 * u[:, :2] - 1)
+        qpos[:, :2] = xy.double().cpu()
+        qpos[:, 2] += origin[:, 2].double().cpu()
+        qpos[:, 3:7] = yaw_quat(2 * torch.pi * u[:, 2]).double().cpu()
+        self.sim.reset(env_ids.cpu(), qpos, qvel)
+        self.spawn_xy[env_ids] = xy
+        for buffer in (self.actions, self.last_actions, self.last_last_actions, self.applied_actions,
+                       self.feet_air_time):
+            buffer[env_ids] = 0.0
+        self.last_contacts[env_ids] = False
+        self.episode_length_buf[env_ids] = 0
+        self.episode_sums[env_ids] = 0.0
+        self.commands.resample(env_ids)
+        self.pushes.reset(env_ids)
+        self.sim.set_push_force(self.pushes.force)
+        self.faults.sample(env_ids)
+        self.faults.update(self.episode_length_buf * self.dt, self.sim.joint_pos.to(self.device, torch.float32))
+        self.last_joint_vel[env_ids] = 0.0
+        return log
+
+    def _episode_log(self, env_ids: torch.Tensor) -> dict:
+        length = self.episode_length_buf[env_ids].clamp(min=1).float()
+        sums = self.episode_sums[env_ids]
+        self._finished_task_reward += float((sums[:, self._task_terms].sum(1) / length).sum())
+        self._finished_episodes += len(env_ids)
+        # per second of a full episode, as legged_gym logs them
+        means = (sums.mean(0) / self.cfg.episode_length).tolist()
+        log = {f"Episode_Reward/{name}": value for name, value in zip(self.reward_names, means)}
+        log["Curriculum/terrain_level"] = self.curriculum.levels.float().mean()
+        cur = self.faults.curriculum
+        log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
+        log["Curriculum/fault_k_low"] = cur.k_low.clone()
+        log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
+        log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
+        cmd = self.commands.command[env_ids, :2]
+        log["Episode/lin_vel_error"] = (cmd - self.base_lin_vel[env_ids, :2]).norm(dim=1).mean()
+        self._unstable_resets = 0
+        return log
+
+    def _update_failure_curriculum(self) -> None:
+        if self._finished_episodes:
+            per_step = self._finished_task_reward / self._finished_episodes
+            self.faults.curriculum.update(per_step, self.task_reward_max)
+        self._finished_task_reward, self._finished_episodes = 0.0, 0
+
+    def force_faults(self, scenario: FaultScenario | None) -> None:
+        """Evaluation: every env gets `scenario` at its resets (None: sample as in training)."""
+        self.faults.force(scenario)
+
+    def state_dict(self) -> dict:
+        """Curricula state, for checkpoints."""
+        return {"terrain_level": self.curriculum.level.clone(), "failure": self.faults.curriculum.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state["terrain_level"].shape == self.curriculum.level.shape:
+            self.curriculum.level[:] = state["terrain_level"].to(self.device)
+        self.faults.curriculum.load_state_dict(state["failure"])
+
+

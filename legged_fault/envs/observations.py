@@ -1,0 +1,145 @@
+"""Observation terms (paper eqs. 1 and 2): small functions of the task state, scaled and noised by config.
+
+The scales and noise levels are legged_gym's, as DreamWaQ uses them: noise is uniform in
++-noise (physical units) times the term's scale, so a noise of 0.2 rad/s on the angular
+velocity is 0.05 after its scale 0.25.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import torch
+
+from legged_fault.config import ConfigError
+
+
+def base_ang_vel(env) -> torch.Tensor:
+    return env.base_ang_vel
+
+
+def projected_gravity(env) -> torch.Tensor:
+    return env.projected_gravity
+
+
+def velocity_command(env) -> torch.Tensor:
+    return env.commands.command
+
+
+def joint_pos_rel(env) -> torch.Tensor:
+    return env.joint_pos - env.default_joint_pos
+
+
+def joint_vel(env) -> torch.Tensor:
+    return env.joint_vel
+
+
+def last_action(env) -> torch.Tensor:
+    return env.actions
+
+
+def base_lin_vel(env) -> torch.Tensor:
+    return env.base_lin_vel
+
+
+def fault_vector(env) -> torch.Tensor:
+    return env.faults.vector
+
+
+def push_force(env) -> torch.Tensor:
+    return env.pushes.force
+
+
+def height_scan(env) -> torch.Tensor:
+    """Trunk height above the terrain at the scan points, relative to the standing height."""
+    return env.base_pos[:, 2:3] - env.cfg.base_height_target - env.scan_heights
+
+
+@dataclass(frozen=True)
+class ObsTerm:
+    func: Callable[[object], torch.Tensor]
+    scale: float | tuple[float, ...] = 1.0
+    noise: float = 0.0  # uniform +-noise in the term's own units, before scaling
+    clip: float | None = None
+
+
+def policy_terms() -> dict[str, ObsTerm]:
+    """o_t of paper eq. (1): 45 values."""
+    return {
+        "base_ang_vel": ObsTerm(base_ang_vel, 0.25, noise=0.2),
+        "projected_gravity": ObsTerm(projected_gravity, 1.0, noise=0.05),
+        "command": ObsTerm(velocity_command, (2.0, 2.0, 0.25)),
+        "joint_pos": ObsTerm(joint_pos_rel, 1.0, noise=0.01),
+        "joint_vel": ObsTerm(joint_vel, 0.05, noise=1.5),
+        "last_action": ObsTerm(last_action, 1.0),
+    }
+
+
+def privileged_terms() -> dict[str, ObsTerm]:
+    """What the critic sees beyond a clean o_t (paper eq. 2): v_t, f_t, d_t, h_t."""
+    return {
+        "base_lin_vel": ObsTerm(base_lin_vel, 2.0),
+        "fault": ObsTerm(fault_vector, 1.0),
+        "push_force": ObsTerm(push_force, 0.01),  # N -> about unit scale at the 60 N default
+        "height_scan": ObsTerm(height_scan, 5.0, clip=1.0),
+    }
+
+
+@dataclass
+class ObservationCfg:
+    history_length: int = 5  # H frames o_t..o_{t-H+1} for the estimator (paper: N = 5)
+    noise: bool = True
+    noise_level: float = 1.0  # multiplies every term's noise
+    # height scan: 17 x 11 points, 0.1 m apart, yaw-aligned around the trunk (legged_gym)
+    scan_x: tuple[float, float, int] = (-0.8, 0.8, 17)
+    scan_y: tuple[float, float, int] = (-0.5, 0.5, 11)
+    policy: dict[str, ObsTerm] = field(default_factory=policy_terms)
+    privileged: dict[str, ObsTerm] = field(default_factory=privileged_terms)
+
+    def __post_init__(self) -> None:
+        if self.history_length < 1:
+            raise ConfigError(f"observations.history_length must be >= 1, got {self.history_length}")
+        if self.noise_level < 0:
+            raise ConfigError(f"observations.noise_level must be >= 0, got {self.noise_level}")
+
+
+def compute(terms: dict[str, ObsTerm], env, noise_level: float, generator: torch.Generator | None,
+            rows: torch.Tensor | None = None) -> torch.Tensor:
+    """Concatenate the terms (of all envs, or of `rows`), scaled; with a generator, add their uniform noise."""
+    parts = []
+    for term in terms.values():
+        value = term.func(env) if rows is None else term.func(env)[rows]
+        if generator is not None and term.noise > 0:
+            u = torch.rand(value.shape, device=value.device, generator=generator)
+            value = value + (2.0 * u - 1.0) * (term.noise * noise_level)
+        value = value * (term.scale if isinstance(term.scale, float) else value.new_tensor(term.scale))
+        if term.clip is not None:
+            value = value.clamp(-term.clip, term.clip)
+        parts.append(value)
+    return torch.cat(parts, dim=1)
+
+
+def scan_grid(cfg: ObservationCfg, device: torch.device) -> torch.Tensor:
+    """(P, 2) scan points in the trunk's yaw frame."""
+    x = torch.linspace(*cfg.scan_x[:2], cfg.scan_x[2], device=device)
+    y = torch.linspace(*cfg.scan_y[:2], cfg.scan_y[2], device=device)
+    gx, gy = torch.meshgrid(x, y, indexing="ij")
+    return torch.stack([gx.flatten(), gy.flatten()], -1)
+
+
+class History:
+    """The last H observations per env, newest first, flattened to (N, H * D)."""
+
+    def __init__(self, num_envs: int, length: int, dim: int, device: torch.device):
+        self.buffer = torch.zeros(num_envs, length, dim, device=device)
+
+    def push(self, obs: torch.Tensor) -> None:
+        self.buffer = torch.cat([obs[:, None], self.buffer[:, :-1]], dim=1)
+
+    def fill(self, env_ids: torch.Tensor, obs: torch.Tensor) -> None:
+        """At a reset, every frame of the history is the first observation."""
+        self.buffer[env_ids] = obs[:, None].expand(-1, self.buffer.shape[1], -1)
+
+    def flat(self) -> torch.Tensor:
+        return self.buffer.reshape(self.buffer.shape[0], -1)

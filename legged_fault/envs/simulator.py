@@ -1,0 +1,212 @@
+"""The backend-neutral batched simulator: its config and the interface every backend implements.
+
+A backend steps N Go1 robots together under the paper's PD law: the policy sets joint
+targets q_des at 50 Hz, the PD runs at every 5 ms physics step (decimation 4):
+
+    tau = s * k_tau * clip(Kp' (clip(q_des, lo, hi) - q) - Kd' qdot, -limit, limit)
+
+where Kp', Kd' carry the per-env gain factors, s the per-env motor strength and k_tau the
+per-joint torque scale (a weakened motor); [lo, hi] are per-joint target bounds (a locked
+joint). State is exposed as (N, ...) torch tensors on the backend's device, so the task
+above runs unchanged on the CPU backend here and on a GPU backend.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import torch
+
+from legged_fault.config import ConfigError, check_positive, check_range
+from legged_fault.envs.robot import RobotCfg
+
+
+@dataclass
+class PhysicsRandomizationCfg:
+    """Per-env physical variation, each drawn uniformly from (min, max) at start-up.
+
+    Defaults are the nominal robot (no variation); the task config widens them
+    (legged_gym-style ranges, DESIGN.md section 5).
+    """
+
+    foot_friction: tuple[float, float] = (0.8, 0.8)  # the feet set the contact friction
+    added_trunk_mass: tuple[float, float] = (0.0, 0.0)  # kg
+    trunk_com_offset: tuple[float, float] = (0.0, 0.0)  # m, drawn per axis
+    motor_strength: tuple[float, float] = (1.0, 1.0)  # scales torque after the clip
+    kp_factor: tuple[float, float] = (1.0, 1.0)
+    kd_factor: tuple[float, float] = (1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        for name, lo_hi in vars(self).items():
+            check_range(f"randomization.{name}", lo_hi)
+        for name in ("foot_friction", "motor_strength", "kp_factor", "kd_factor"):
+            if getattr(self, name)[0] < 0:
+                raise ConfigError(f"randomization.{name} must be >= 0, got {getattr(self, name)}")
+
+
+CONES = ("pyramidal", "elliptic")
+CONDIMS = (3, 4, 6)
+
+
+@dataclass
+class ContactCfg:
+    # Chosen by measurement (README, "Contact settings"): the pyramidal cone at impratio 1
+    # is the fastest; condim 3 (sliding friction only) suffices for point feet.
+    cone: str = "pyramidal"
+    impratio: float = 1.0
+    condim: int = 3
+
+    def __post_init__(self) -> None:
+        if self.cone not in CONES:
+            raise ConfigError(f"contact.cone {self.cone!r} is unknown; allowed: {', '.join(CONES)}")
+        if self.condim not in CONDIMS:
+            raise ConfigError(f"contact.condim {self.condim} is unknown; allowed: {CONDIMS}")
+        check_positive("contact.impratio", self.impratio)
+
+
+@dataclass
+class SimCfg:
+    num_envs: int = 1024
+    threads: int = 0  # 0: every CPU core
+    decimation: int = 4  # physics steps per policy step: 200 Hz PD under a 50 Hz policy
+    timestep: float = 0.005
+    seed: int = 0
+    # Torque-speed envelope (DC-motor style, tau_max = limit (1 - qdot / v_max)): off, as in the paper.
+    torque_speed_envelope: bool = False
+    # An env whose joint or base speed passes this (rad/s, m/s) is reported unstable.
+    max_speed: float = 100.0
+    robot: RobotCfg = field(default_factory=RobotCfg)
+    contact: ContactCfg = field(default_factory=ContactCfg)
+    randomization: PhysicsRandomizationCfg = field(default_factory=PhysicsRandomizationCfg)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.num_envs, int) and self.num_envs > 0):
+            raise ConfigError(f"num_envs must be a positive integer, got {self.num_envs}")
+        if self.threads < 0:
+            raise ConfigError(f"threads must be >= 0 (0 = all cores), got {self.threads}")
+        if self.decimation < 1:
+            raise ConfigError(f"decimation must be >= 1, got {self.decimation}")
+        check_positive("timestep", self.timestep)
+        check_positive("max_speed", self.max_speed)
+
+
+class Simulator(ABC):
+    """N robots stepped together. Tensors are (N, ...) on `device`; quaternions are w, x, y, z."""
+
+    num_envs: int
+    device: torch.device
+    decimation: int
+    physics_dt: float
+
+    @property
+    def dt(self) -> float:
+        """The policy step, s."""
+        return self.decimation * self.physics_dt
+
+    # --- state (live views: copy what must survive the next step) ---
+    @property
+    @abstractmethod
+    def qpos(self) -> torch.Tensor:
+        """(N, 19): base position (world), base quaternion, 12 joint angles."""
+
+    @property
+    @abstractmethod
+    def qvel(self) -> torch.Tensor:
+        """(N, 18): base linear velocity (world), base angular velocity (body), 12 joint rates."""
+
+    @property
+    @abstractmethod
+    def foot_pos(self) -> torch.Tensor:
+        """(N, 4, 3) world positions of the foot centres at the start of the last physics step."""
+
+    @property
+    @abstractmethod
+    def foot_vel(self) -> torch.Tensor:
+        """(N, 4, 3) world velocities of the foot centres at the start of the last physics step."""
+
+    @property
+    @abstractmethod
+    def foot_force(self) -> torch.Tensor:
+        """(N, 4) normal contact force on each foot during the last physics step, N."""
+
+    @property
+    @abstractmethod
+    def body_contact_force(self) -> torch.Tensor:
+        """(N, 5) normal contact force on the trunk and the four knees during the last step, N."""
+
+    @property
+    @abstractmethod
+    def imu_acc(self) -> torch.Tensor:
+        """(N, 3) accelerometer reading in the IMU frame during the last physics step, m/s^2."""
+
+    @property
+    @abstractmethod
+    def joint_torque(self) -> torch.Tensor:
+        """(N, 12) torque applied at each joint in the last physics step (after faults), N m."""
+
+    # --- commands ---
+    @abstractmethod
+    def step(self, joint_targets: torch.Tensor) -> torch.Tensor:
+        """Run `decimation` physics steps toward (N, 12) targets q_des.
+
+        Returns the (N,) bool mask of envs that went unstable (non-finite, faster than
+        max_speed, or flagged by the engine); the caller resets them, the rest step on.
+        """
+
+    @abstractmethod
+    def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Put envs `env_ids` in the given states (zero contact history); others are untouched."""
+
+    @abstractmethod
+    def set_torque_scale(self, env_ids: torch.Tensor, scale: torch.Tensor) -> None:
+        """(n, 12) k_tau per joint, applied after the torque limit clip (1 = healthy)."""
+
+    @abstractmethod
+    def set_target_bounds(self, env_ids: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> None:
+        """(n, 12) bounds that q_des is clipped into (a locked joint: q_cen +- q_thr)."""
+
+    @abstractmethod
+    def set_push_force(self, force: torch.Tensor) -> None:
+        """(N, 3) world-frame force on the trunk's centre of mass, held until changed, N."""
+
+    @abstractmethod
+    def resample_physics(self, env_ids: torch.Tensor) -> None:
+        """Draw new physical variation for envs `env_ids` from the configured ranges."""
+
+    @abstractmethod
+    def standing_state(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(qpos, qvel) of n robots in the default pose at spawn height above the origin."""
+
+    @property
+    def joint_pos(self) -> torch.Tensor:
+        return self.qpos[:, 7:]
+
+    @property
+    def joint_vel(self) -> torch.Tensor:
+        return self.qvel[:, 6:]
+
+    @property
+    def base_pos(self) -> torch.Tensor:
+        return self.qpos[:, :3]
+
+    @property
+    def base_quat(self) -> torch.Tensor:
+        return self.qpos[:, 3:7]
+
+    @property
+    def base_lin_vel_world(self) -> torch.Tensor:
+        return self.qvel[:, :3]
+
+    @property
+    def base_ang_vel(self) -> torch.Tensor:
+        return self.qvel[:, 3:6]
+
+
+def make_simulator(cfg: SimCfg, terrain=None, backend: str = "mujoco_cpu") -> Simulator:
+    """Build a simulator backend by name on a terrain (default: a flat plane)."""
+    if backend == "mujoco_cpu":
+        from legged_fault.envs.mujoco_cpu import MujocoCpuSimulator
+
+        return MujocoCpuSimulator(cfg, terrain)
+    raise ConfigError(f"unknown simulator backend {backend!r}; allowed: mujoco_cpu")

@@ -1,0 +1,307 @@
+"""The terrain: one MuJoCo heightfield holding a grid of tiles (rows: difficulty levels, columns: kinds).
+
+Layout (MuJoCo's, row along y): `heights[r, c]` is the height at world `origin + (c, r) * horizontal_scale`.
+Tile (level l, column k) covers samples `border + l * n ...` in rows and `border + k * n ...` in columns,
+n = tile_size / horizontal_scale; its spawn platform sits at its centre sample. A flat border surrounds the
+grid, and the tile grid starts at world (0, 0). See terrain_kinds.py for the geometry of each kind.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO, Callable
+
+import mujoco
+import numpy as np
+import torch
+import trimesh
+
+from legged_fault.config import ConfigError, check_positive
+from legged_fault.envs.terrain_kinds import DIRECTIONAL, KINDS, KindParams, cells, check_kind, make_tile
+
+PRESETS = ("flat", "curriculum", "fractal", "smooth", "rough", "discrete", "stairs", "fractal-levels")
+# A preset naming one kind: every column is that kind, at every level.
+_SINGLE_KIND = {"smooth": "smooth", "rough": "rough", "discrete": "discrete", "stairs": "stairs",
+                "fractal-levels": "fractal", "fractal": "fractal"}
+EXPORT_FORMATS = (".obj", ".ply", ".npz")
+BASE_DEPTH = 1.0  # m of solid box MuJoCo puts below the heightfield's lowest point
+
+
+@dataclass
+class TerrainCfg:
+    preset: str = "curriculum"
+    tile_size: float = 8.0  # m, square tiles
+    horizontal_scale: float = 0.05  # m between height samples: at 0.1 m a stair riser becomes a ramp
+    num_levels: int = 10  # rows; level l has difficulty l / (num_levels - 1)
+    num_columns: int = 20
+    # Column share of each kind, in the order smooth, rough, discrete, stairs, fractal (or a dict by name).
+    proportions: tuple[float, ...] | dict[str, float] = (0.15, 0.15, 0.2, 0.25, 0.25)
+    border: float = 5.0  # m of flat ground around the grid
+    platform_size: float = 2.0  # m, the flat square at each tile's centre where robots spawn
+    seed: int = 0
+    kinds: KindParams = field(default_factory=KindParams)
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ConfigError(f"terrain preset {self.preset!r} is unknown; allowed: {', '.join(PRESETS)}")
+        for name in ("tile_size", "horizontal_scale", "platform_size"):
+            check_positive(f"terrain.{name}", getattr(self, name))
+        for name in ("num_levels", "num_columns"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ConfigError(f"terrain.{name} must be a whole number >= 1, got {getattr(self, name)}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"terrain.seed must be a whole number >= 0, got {self.seed}")
+        if self.border < 0:
+            raise ConfigError(f"terrain.border must be >= 0 m, got {self.border}")
+        n = self.tile_size / self.horizontal_scale
+        if abs(n - round(n)) > 1e-6 * n:
+            raise ConfigError(f"terrain.tile_size {self.tile_size} must be a whole multiple of "
+                              f"terrain.horizontal_scale {self.horizontal_scale}")
+        if self.platform_size >= self.tile_size:
+            raise ConfigError(f"terrain.platform_size {self.platform_size} must be < "
+                              f"terrain.tile_size {self.tile_size}")
+        self.proportions = _proportions(self.proportions)
+
+    @property
+    def tile_cells(self) -> int:
+        return cells(self.tile_size, self.horizontal_scale)
+
+    @property
+    def border_cells(self) -> int:
+        return int(round(self.border / self.horizontal_scale))
+
+
+def _proportions(value: tuple[float, ...] | dict[str, float]) -> tuple[float, ...]:
+    """The column shares as a 5-tuple in KINDS order."""
+    if isinstance(value, dict):
+        for kind in value:
+            check_kind(kind)
+        value = tuple(value.get(kind, 0.0) for kind in KINDS)
+    shares = tuple(float(p) for p in value)
+    if len(shares) != len(KINDS) or min(shares) < 0 or not sum(shares) > 0:
+        raise ConfigError(f"terrain.proportions {value} must be {len(KINDS)} weights >= 0 with a positive sum, "
+                          f"in the order {', '.join(KINDS)} (or a dict by kind name)")
+    return shares
+
+
+def column_kinds(proportions: tuple[float, ...], num_columns: int) -> list[str]:
+    """Kinds by cumulative proportion, as legged_gym assigns them: column k takes the kind whose
+    cumulative share first passes the column's midpoint (k + 0.5) / num_columns."""
+    bounds = np.cumsum(proportions) / sum(proportions)
+    picks = np.searchsorted(bounds, (np.arange(num_columns) + 0.5) / num_columns, side="right")
+    return [KINDS[min(i, len(KINDS) - 1)] for i in picks]
+
+
+def _layout(cfg: TerrainCfg) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per tile (levels, columns): kind name, level, difficulty in [0, 1], and up (see terrain_kinds)."""
+    levels, columns = cfg.num_levels, cfg.num_columns
+    if cfg.preset == "flat":
+        kinds = ["flat"] * columns
+    elif cfg.preset == "curriculum":
+        kinds = column_kinds(cfg.proportions, columns)
+    else:
+        kinds = [_SINGLE_KIND[cfg.preset]] * columns
+    tile_kind = np.array([kinds] * levels)
+    tile_level = np.repeat(np.arange(levels)[:, None], columns, axis=1)
+    if cfg.preset == "fractal":  # the paper's evaluation terrain: the top amplitude everywhere
+        tile_level[:] = levels - 1
+        difficulty = np.ones(tile_level.shape)
+    else:
+        difficulty = tile_level / max(levels - 1, 1)
+    # Directional kinds alternate up/down over their columns, so each direction gets half of them.
+    ordinal = np.array([kinds[:k].count(kinds[k]) for k in range(columns)])
+    up = np.array([kind in DIRECTIONAL for kind in kinds]) & (ordinal % 2 == 0)
+    return tile_kind, tile_level, difficulty, np.repeat(up[None, :], levels, axis=0)
+
+
+class Terrain:
+    """The generated terrain: heights, tile metadata, MuJoCo geometry and height sampling."""
+
+    def __init__(self, cfg: TerrainCfg | None = None) -> None:
+        self.cfg = cfg = cfg if cfg is not None else TerrainCfg()
+        self.is_flat = cfg.preset == "flat"
+        self.tile_kind, self.tile_level, self.tile_difficulty, self.tile_up = _layout(cfg)
+        self.horizontal_scale = cfg.horizontal_scale
+        self.tile_size = cfg.tile_size
+        n, b = cfg.tile_cells, cfg.border_cells
+        self.origin = np.array([-b * self.horizontal_scale] * 2)
+        levels, columns = self.tile_kind.shape
+        # Sample index of each tile's centre: (row, col) = (b + l n + n // 2, b + k n + n // 2).
+        centre_row = b + np.arange(levels) * n + n // 2
+        centre_col = b + np.arange(columns) * n + n // 2
+        centre = np.stack(np.broadcast_arrays(centre_col[None, :], centre_row[:, None]), axis=-1)
+        self.tile_center = self.origin + centre * self.horizontal_scale  # (levels, columns, 2) world x, y
+        if self.is_flat:  # MuJoCo gets a plane; a zero grid clamps to 0 everywhere
+            self.heights = np.zeros((2, 2), np.float32)
+            platform = np.zeros((levels, columns))
+        else:
+            self.heights = self._generate()
+            platform = self.heights[np.ix_(centre_row, centre_col)]
+        self.tile_origin = np.concatenate([self.tile_center, platform[..., None]], axis=-1)
+        self._samplers: dict[tuple[torch.device, torch.dtype], tuple[torch.Tensor, torch.Tensor]] = {}
+
+    def _generate(self) -> np.ndarray:
+        cfg = self.cfg
+        n, b = cfg.tile_cells, cfg.border_cells
+        levels, columns = self.tile_kind.shape
+        # One extra sample row and column: the grid then ends on a border sample, symmetric with its start.
+        heights = np.zeros((levels * n + 2 * b + 1, columns * n + 2 * b + 1), np.float32)
+        for level in range(levels):
+            for column in range(columns):
+                rng = np.random.default_rng([cfg.seed, level, column])  # a tile does not depend on its neighbours
+                tile = make_tile(str(self.tile_kind[level, column]), rng, float(self.tile_difficulty[level, column]),
+                                 (n, n), cfg.horizontal_scale, cfg.platform_size, cfg.kinds,
+                                 up=bool(self.tile_up[level, column]))
+                heights[b + level * n:b + (level + 1) * n, b + column * n:b + (column + 1) * n] = tile
+        return heights
+
+    @property
+    def num_levels(self) -> int:
+        return self.tile_kind.shape[0]
+
+    @property
+    def num_columns(self) -> int:
+        return self.tile_kind.shape[1]
+
+    def tile_heights(self, level: int, column: int) -> np.ndarray:
+        """The (n, n) height samples of one tile (a view; zeros on the flat preset)."""
+        check_level(level, self.num_levels)
+        if not 0 <= column < self.num_columns:
+            raise ConfigError(f"terrain column {column} is out of range; allowed: 0-{self.num_columns - 1}")
+        n, b = self.cfg.tile_cells, self.cfg.border_cells
+        if self.is_flat:
+            return np.zeros((n, n), np.float32)
+        return self.heights[b + level * n:b + (level + 1) * n, b + column * n:b + (column + 1) * n]
+
+    # ---------------------------------------------------------------- MuJoCo
+
+    def add_to_spec(self, spec: mujoco.MjSpec) -> None:
+        """Add the one geom named "terrain" (a plane, or the heightfield) to the spec's worldbody."""
+        common = dict(name="terrain", contype=0, conaffinity=1, group=0)
+        if self.is_flat:
+            spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], **common)
+            return
+        rows, cols = self.heights.shape
+        low, high = float(self.heights.min()), float(self.heights.max())
+        half_x, half_y = (cols - 1) * self.horizontal_scale / 2, (rows - 1) * self.horizontal_scale / 2
+        # MuJoCo rescales the data to [0, 1] and multiplies by size[2]: with size[2] = max - min and the
+        # geom lowered to min, the surface is `heights` again (negative heights included). A constant
+        # grid becomes zeros, so any size[2] > 0 then works.
+        spec.add_hfield(name="terrain", nrow=rows, ncol=cols, userdata=self.heights.ravel(),
+                        size=[half_x, half_y, high - low if high > low else 1.0, BASE_DEPTH])
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="terrain",
+                                pos=[self.origin[0] + half_x, self.origin[1] + half_y, low], **common)
+
+    # ---------------------------------------------------------------- height sampling
+
+    def _pairs_on(self, device: torch.device, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        """The heights as overlapping (sample, next sample) pairs, so one gather fetches two corners,
+        and the origin, both on the caller's device and dtype (made once per device and dtype)."""
+        key = (device, dtype)
+        if key not in self._samplers:
+            flat = torch.as_tensor(self.heights.ravel(), dtype=dtype, device=device)
+            pairs = flat.as_strided((flat.numel() - 1, 2), (1, 1))
+            self._samplers[key] = (pairs, torch.as_tensor(self.origin, dtype=dtype, device=device))
+        return self._samplers[key]
+
+    def height_at(self, xy: torch.Tensor) -> torch.Tensor:
+        """Terrain height (...) at world points xy (..., 2), as MuJoCo's heightfield surface has it.
+
+        Points outside the grid take the height of the nearest edge sample.
+        """
+        if self.is_flat:
+            return xy.new_zeros(xy.shape[:-1])
+        pairs, origin = self._pairs_on(xy.device, xy.dtype)
+        rows, cols = self.heights.shape
+        inv = 1.0 / self.horizontal_scale
+        # grid coordinates in cells; every op below runs on contiguous (n,) tensors, and the triangle is
+        # picked by lerp with a 0/1 weight: torch.where over a bool mask is ~20x slower on the CPU
+        u = (xy[..., 0] - origin[0]).mul_(inv).clamp_(0, cols - 1).reshape(-1)
+        v = (xy[..., 1] - origin[1]).mul_(inv).clamp_(0, rows - 1).reshape(-1)
+        c0, r0 = u.floor().clamp_(max=cols - 2), v.floor().clamp_(max=rows - 2)
+        fx, fy = u.sub_(c0), v.sub_(r0)
+        if r0.dtype == torch.float32 and rows * cols >= 2**24:  # float32 counts cells exactly only up to 2^24
+            r0, c0 = r0.double(), c0.double()
+        i00 = (r0 * cols).add_(c0).long()  # in floating point: int64 arithmetic is several times slower here
+        low, high = pairs.index_select(0, i00), pairs.index_select(0, i00.add_(cols))  # (h00, h01), (h10, h11)
+        h00, h01, h10, h11 = low[:, 0], low[:, 1], high[:, 0], high[:, 1]
+        # MuJoCo splits every cell along its (r, c)-(r+1, c+1) diagonal (engine_ray.c and the heightfield
+        # collider alike). Below it (fx >= fy) lies the triangle with corner h01, above it the one with h10;
+        # on either, h = h00 + max(fx, fy) (h_mid - h00) + min(fx, fy) (h11 - h_mid).
+        h_mid = torch.lerp(h10, h01, (fx >= fy).to(fx.dtype))
+        height = torch.addcmul(h00, torch.maximum(fx, fy), h_mid - h00)
+        return height.addcmul_(torch.minimum(fx, fy), h11 - h_mid).view(xy.shape[:-1])
+
+    # ---------------------------------------------------------------- export
+
+    def to_trimesh(self) -> trimesh.Trimesh:
+        """The surface as a triangle mesh, split per cell as MuJoCo splits it (a 2-triangle rectangle
+        over the grid and border for the flat preset)."""
+        if self.is_flat:
+            n, b = self.cfg.tile_cells, self.cfg.border_cells
+            extent = (np.array([self.num_columns, self.num_levels]) * n + 2 * b) * self.horizontal_scale
+            x0, y0 = self.origin
+            x1, y1 = self.origin + extent
+            vertices = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=float)
+            return trimesh.Trimesh(vertices, np.array([[0, 1, 2], [0, 2, 3]]), process=False)
+        rows, cols = self.heights.shape
+        x = self.origin[0] + np.arange(cols) * self.horizontal_scale
+        y = self.origin[1] + np.arange(rows) * self.horizontal_scale
+        gx, gy = np.meshgrid(x, y)
+        vertices = np.stack([gx.ravel(), gy.ravel(), self.heights.ravel()], axis=1)
+        index = np.arange(rows * cols).reshape(rows, cols)
+        a, b, c, d = index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]  # (r,c) (r,c+1) (r+1,c+1) (r+1,c)
+        faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+        return trimesh.Trimesh(vertices, faces, process=False)  # counter-clockwise from above: normals up
+
+    def export(self, out: str) -> None:
+        """Write the mesh (.obj, .ply) or the heights and tile metadata (.npz), atomically."""
+        path = _check_out(out)
+        if path.suffix.lower() == ".npz":
+            arrays = dict(heights=self.heights, horizontal_scale=np.float64(self.horizontal_scale),
+                          tile_size=np.float64(self.tile_size), origin=self.origin, tile_kind=self.tile_kind,
+                          tile_level=self.tile_level, tile_center=self.tile_center)
+            _write_atomic(path, lambda f: np.savez(f, **arrays))
+        else:
+            data = self.to_trimesh().export(file_type=path.suffix.lower()[1:])
+            _write_atomic(path, lambda f: f.write(data.encode() if isinstance(data, str) else data))
+
+
+def check_level(level: int, num_levels: int) -> None:
+    if not 0 <= level < num_levels:
+        raise ConfigError(f"terrain level {level} is out of range; allowed: 0-{num_levels - 1}")
+
+
+def _check_out(out: str) -> Path:
+    path = Path(out)
+    if path.suffix.lower() not in EXPORT_FORMATS:
+        raise ConfigError(f"terrain output {out!r} has an unknown extension; allowed: {', '.join(EXPORT_FORMATS)}")
+    if not path.parent.resolve().is_dir():
+        raise ConfigError(f"terrain output {out!r}: folder {str(path.parent)!r} does not exist")
+    return path
+
+
+def _write_atomic(path: Path, write: Callable[[BinaryIO], object]) -> None:
+    """Write through a temporary file in the same folder, then rename: readers never see half a file."""
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    # os.open with mode 0o666 honours the umask (mkstemp would leave the result private, 0o600).
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def export_terrain(preset: str, seed: int, out: str) -> None:
+    """`legged-fault terrain`: generate a preset with the default sizes and write it to `out`."""
+    _check_out(out)  # before generating: a bad name fails at once
+    Terrain(TerrainCfg(preset=preset, seed=seed)).export(out)
+
+
+__all__ = ["EXPORT_FORMATS", "PRESETS", "Terrain", "TerrainCfg", "check_level", "column_kinds", "export_terrain"]

@@ -1,0 +1,22 @@
+from setuptools import find_packages, setup
+
+setup(
+    name="legged_fault",
+    version="0.1.0",
+    description="Fault-tolerant quadruped locomotion (DreamFLEX) on MuJoCo and rsl-rl",
+    packages=find_packages(include=["legged_fault", "legged_fault.*"]),
+    python_requires=">=3.10",
+    install_requires=[
+        "torch>=2.3",
+        "rsl-rl-lib==5.5.1",  # pinned: its PPO/runner API moves between releases
+        "mujoco>=4.0,<5",
+        "gymnasium>=1.0",
+        "trimesh>=4.0",
+        "rerun-sdk>=0.41",
+        "tensorboard>=2.14",
+        "numpy>=1.26",
+        "pyyaml>=6.0",
+    ],
+    extras_require={"test": ["pytest>=8.0"]},
+    entry_points={"console_scripts": ["legged-fault=legged_fault.cli:main"]},
+)
