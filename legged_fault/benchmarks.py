@@ -217,3 +217,47 @@ def bench_env(num_envs: int = 1024, threads: int = 0, terrain: str = "curriculum
         print(f"raw MuJoCo  {result['raw_policy_steps_per_s']:>10,.0f} policy steps/s (same model, terrain, threads)")
         print(f"ratio task / raw: {result['ratio']:.3f}")
     return result
+
+
+def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: int = 3, terrain: str = "curriculum",
+                as_json: bool = False, overrides: list[str] | None = None) -> dict:
+    """Seconds per training iteration, split into simulation, policy inference and update (medians)."""
+    from legged_fault.runners.runner import FaultRunner, collect
+    from legged_fault.runners.variants import history_length, phases, train_cfg
+    from legged_fault.train import load_experiment
+
+    if iterations < 1:
+        raise ConfigError(f"iterations must be >= 1, got {iterations}")
+    pairs = dict(p.partition("=")[::2] for p in overrides or [])
+    cfg = load_experiment("cpu", pairs | {"variant": variant, "task.sim.num_envs": num_envs,
+                                          "task.terrain.preset": terrain})
+    cfg.task.observations.history_length = history_length(variant, cfg.task.observations.history_length)
+    _progress(f"bench train: {variant}, {num_envs} envs, terrain {terrain!r}: building")
+    from legged_fault.envs.locomotion_env import FaultLocomotionEnv
+
+    env = FaultLocomotionEnv(cfg.task)
+    phase = phases(variant)[0]
+    runner = FaultRunner(env, train_cfg(variant, cfg.algorithm, phase), None, cfg.device, variant, phase)
+    steps = cfg.algorithm.num_steps_per_env
+    rows: dict[str, list[float]] = {"simulation": [], "inference": [], "update": []}
+    for it in range(iterations + 1):  # the first iteration warms up and is not counted
+        clock: dict[str, float] = {"simulation": 0.0, "inference": 0.0}
+        collect(runner.alg, env, steps, clock)
+        elapsed, _ = _time(runner.alg.update)
+        if it:
+            rows["simulation"].append(clock["simulation"])
+            rows["inference"].append(clock["inference"])
+            rows["update"].append(elapsed)
+            _progress(f"  iteration {it}/{iterations}: simulation {clock['simulation']:.2f} s, "
+                      f"inference {clock['inference']:.2f} s, update {elapsed:.2f} s")
+    result = {"variant": variant, "num_envs": num_envs, "terrain": terrain, "steps_per_iteration": steps,
+              **{f"{k}_s": statistics.median(v) for k, v in rows.items()}}
+    result["iteration_s"] = result["simulation_s"] + result["inference_s"] + result["update_s"]
+    result["env_steps_per_s"] = num_envs * steps / result["iteration_s"]
+    if as_json:
+        print(json.dumps(result))
+    else:
+        print(f"{variant}, {num_envs} envs: {result['iteration_s']:.2f} s per iteration = simulation "
+              f"{result['simulation_s']:.2f} + inference {result['inference_s']:.2f} + update {result['update_s']:.2f}"
+              f" ({result['env_steps_per_s']:,.0f} env steps/s)")
+    return result

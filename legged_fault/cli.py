@@ -22,10 +22,48 @@ def _bench_env(args: argparse.Namespace) -> None:
               steps=args.steps, as_json=args.json, overrides=args.set)
 
 
+def _bench_train(args: argparse.Namespace) -> None:
+    from legged_fault.benchmarks import bench_train
+
+    bench_train(num_envs=args.num_envs, variant=args.variant, iterations=args.iterations, terrain=args.terrain,
+                as_json=args.json, overrides=args.set)
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    from legged_fault.sweep import run_sweep
+
+    run_sweep(args.experiment)
+
+
 def _terrain(args: argparse.Namespace) -> None:
     from legged_fault.envs.terrain import export_terrain
 
     export_terrain(args.preset, args.seed, args.out)
+
+
+def _rollout(args: argparse.Namespace) -> None:
+    from legged_fault.rollout import rollout
+
+    rollout(policy=args.policy, faults=args.fault, onset=args.fault_onset, command=args.command,
+            seconds=args.seconds, num_envs=args.num_envs, terrain=args.terrain, seed=args.seed, out=args.out,
+            overrides=args.set)
+
+
+def _train(args: argparse.Namespace) -> None:
+    from legged_fault.train import DEFAULT_EXPERIMENT, load_experiment, train
+
+    flags = {"variant": args.variant, "task.sim.num_envs": args.num_envs, "max_iterations": args.max_iterations,
+             "task.terrain.preset": args.terrain, "seed": args.seed, "log_dir": args.log_dir, "device": args.device}
+    overrides = {k: v for k, v in flags.items() if v is not None}
+    for pair in args.set:
+        key, _, value = pair.partition("=")
+        if not _:
+            raise ConfigError(f"override {pair!r} must be KEY=VALUE, e.g. algorithm.ppo.learning_rate=5e-4")
+        overrides[key.strip()] = value.strip()
+    cfg = load_experiment(args.experiment or DEFAULT_EXPERIMENT, overrides)
+    if args.variant and not args.log_dir and not args.experiment:
+        cfg.log_dir = f"runs/{cfg.variant}_cpu"
+    train(cfg, resume=args.resume)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +82,45 @@ def build_parser() -> argparse.ArgumentParser:
         b.add_argument("--json", action="store_true", help="print one JSON object")
         b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=f"override a {cfg} field")
         b.set_defaults(func=func)
+    bt = bench.add_parser("train", help="seconds per training iteration: simulation, policy inference, update")
+    bt.add_argument("--num-envs", type=int, default=1024)
+    bt.add_argument("--variant", default="dreamflex")
+    bt.add_argument("--iterations", type=int, default=3)
+    bt.add_argument("--terrain", default="curriculum")
+    bt.add_argument("--json", action="store_true", help="print one JSON object")
+    bt.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
+    bt.set_defaults(func=_bench_train)
+
+    tr = sub.add_parser("train", help="train a variant with PPO on rsl-rl (default: the CPU-sized DreamFLEX run)")
+    tr.add_argument("--experiment", help="experiments/NAME.yaml or a path (default: cpu)")
+    tr.add_argument("--variant", help="dreamflex, no_fault_vector, no_modulation, oracle, ftnet, kim")
+    tr.add_argument("--num-envs", type=int)
+    tr.add_argument("--max-iterations", type=int, help="iterations to train (more, with --resume; per phase for kim)")
+    tr.add_argument("--terrain", help="terrain preset")
+    tr.add_argument("--seed", type=int)
+    tr.add_argument("--log-dir", help="run folder: checkpoints, tensorboard events, config")
+    tr.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --log-dir")
+    tr.add_argument("--device", help="cpu, cuda or cuda:N")
+    tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
+    tr.set_defaults(func=_train)
+
+    sw = sub.add_parser("sweep", help="train variants x seeds of an experiment file, then a summary table")
+    sw.add_argument("experiment", help="experiments/NAME.yaml with a `sweep:` section")
+    sw.set_defaults(func=_sweep)
+
+    ro = sub.add_parser("rollout", help="run a policy in a forced fault scenario, save per-step arrays (.npz)")
+    ro.add_argument("--policy", required=True, help="zero, random (uniform in [-1, 1]) or a checkpoint path")
+    ro.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                    help="JOINT:locked[:Q_CEN|:hold], JOINT:weakened[:K_TAU] or none (default); repeat for several joints")
+    ro.add_argument("--fault-onset", type=float, default=0.0, metavar="SECONDS", help="when the faults set in (default 0)")
+    ro.add_argument("--command", default="1.0,0,0", help="vx,vy,yaw in m/s, m/s, rad/s (default 1.0,0,0)")
+    ro.add_argument("--seconds", type=float, default=10.0, help="simulated time (default 10)")
+    ro.add_argument("--num-envs", type=int, default=1)
+    ro.add_argument("--terrain", default="flat", help="terrain preset (default flat)")
+    ro.add_argument("--seed", type=int, default=0)
+    ro.add_argument("--out", required=True, help="FILE.npz")
+    ro.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
+    ro.set_defaults(func=_rollout)
 
     ter = sub.add_parser("terrain", help="write a terrain as a mesh (.obj/.ply) or heights (.npz)")
     ter.add_argument("--preset", required=True)

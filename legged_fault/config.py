@@ -62,6 +62,8 @@ def override(cfg: Any, key: str, value: Any) -> None:
     current = getattr(node, last)
     if dataclasses.is_dataclass(current):
         raise ConfigError(f"config key {key!r} is a group: set one of {', '.join(field_names(current))}")
+    if isinstance(current, tuple) and isinstance(value, list):  # from YAML
+        value = tuple(value)
     if isinstance(value, str) and not isinstance(current, str):
         try:
             value = _parse(value, current)
@@ -97,5 +99,26 @@ def validate(cfg: Any) -> None:
         post()
 
 
-def to_dict(cfg: Any) -> dict:
-    return dataclasses.asdict(cfg)
+def to_plain(value: Any) -> Any:
+    """A config as plain data for YAML: dataclasses as dicts, functions by their import path."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): to_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v) for v in value]
+    if callable(value):
+        return f"{value.__module__}:{value.__qualname__}"
+    return value
+
+
+def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
+    """{"a": {"b": 1}} -> {"a.b": 1}: nested YAML as dotted overrides."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat |= flatten(value, name + ".")
+        else:
+            flat[name] = value
+    return flat

@@ -86,7 +86,7 @@ def parse_fault(spec: str, joint_ranges: torch.Tensor) -> list[JointFault]:
     if kind == "locked":
         lo, hi = joint_ranges[joint].tolist()
         if not lo <= value <= hi:
-            raise ConfigError(f"q_cen {value} of {parts[0]} is outside its joint range [{lo}, {hi}] rad")
+            raise ConfigError(f"q_cen {value} of {parts[0]} is outside its joint range [{lo:.4g}, {hi:.4g}] rad")
     elif not 0.0 <= value <= 1.0:
         raise ConfigError(f"k_tau {value} of {parts[0]} is outside [0, 1]")
     return [JointFault(joint, kind, value)]

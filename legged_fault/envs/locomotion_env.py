@@ -264,13 +264,21 @@ class FaultLocomotionEnv(VecEnv):
 
     # --- resets and curricula ---
     def reset_envs(self, env_ids: torch.Tensor) -> dict:
-        """Reset some envs now (outside step); returns the finished episodes' log."""
+        """Reset some envs now (outside step); returns the finished episodes' log.
+
+        Only the reset rows change: the other envs keep the observation (and its noise) that
+        step() gave them, so their history still starts with it; returned tensors stay untouched.
+        """
         env_ids = env_ids.to(self.device)
         log = self._reset_envs(env_ids)
         self._refresh_rows(env_ids)
-        fresh = self._observe_all()
-        self.history.fill(env_ids, fresh["policy_now"][env_ids])
-        self._obs = self._groups(fresh)
+        fresh = self._observe_all(env_ids)
+        previous = self._obs
+        observed = {"policy_now": previous["policy"], "privileged": previous["privileged"],
+                    "base_lin_vel": previous["base_lin_vel"], "fault": previous["fault"]}
+        observed = {key: value.index_put((env_ids,), fresh[key]) for key, value in observed.items()}
+        self.history.fill(env_ids, fresh["policy_now"])
+        self._obs = self._groups(observed)
         return log
 
     def _reset_envs(self, env_ids: torch.Tensor) -> dict:

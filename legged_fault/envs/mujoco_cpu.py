@@ -137,6 +137,10 @@ class MujocoCpuSimulator(Simulator):
         return _t(self._actuator_force)
 
     @property
+    def joint_targets(self) -> torch.Tensor:
+        return _t(self._ctrl)
+
+    @property
     def torque_scale(self) -> torch.Tensor:
         return _t(self._torque_scale)
 

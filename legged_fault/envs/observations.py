@@ -138,8 +138,9 @@ class History:
         self.buffer = torch.cat([obs[:, None], self.buffer[:, :-1]], dim=1)
 
     def fill(self, env_ids: torch.Tensor, obs: torch.Tensor) -> None:
-        """At a reset, every frame of the history is the first observation."""
-        self.buffer[env_ids] = obs[:, None].expand(-1, self.buffer.shape[1], -1)
+        """At a reset, every frame of the history is the first observation (out of place: the
+        previous buffer may have been handed out as an observation)."""
+        self.buffer = self.buffer.index_put((env_ids,), obs[:, None].expand(-1, self.buffer.shape[1], -1))
 
     def flat(self) -> torch.Tensor:
         return self.buffer.reshape(self.buffer.shape[0], -1)

@@ -145,6 +145,11 @@ class Simulator(ABC):
     def joint_torque(self) -> torch.Tensor:
         """(N, 12) torque applied at each joint in the last physics step (after faults), N m."""
 
+    @property
+    @abstractmethod
+    def joint_targets(self) -> torch.Tensor:
+        """(N, 12) q_des the PD tracked in the last step, after the target bounds (a locked joint's clip)."""
+
     # --- commands ---
     @abstractmethod
     def step(self, joint_targets: torch.Tensor) -> torch.Tensor:

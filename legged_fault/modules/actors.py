@@ -1,0 +1,74 @@
+"""Policies as rsl-rl models (built as `cls(obs, obs_groups, obs_set, output_dim, **cfg)`).
+
+- `EstimatorActor`: pi(o_t, estimator features) with an estimator from femnet.py inside; the
+  estimator is trained by its own loss only (EstimatorPPO), its features reach the policy detached.
+- `HistoryEncoderActor`: pi(o_t, encoder(history)), the encoder trained end to end (the student
+  of the `kim` variant: an implicit joint-state estimator distilled from a privileged teacher).
+"""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import MLP
+from rsl_rl.utils import resolve_class
+from tensordict import TensorDict
+
+from legged_fault.modules.femnet import Estimate
+
+
+class _HistoryMixin:
+    obs_normalizer: torch.nn.Module
+    obs_dim: int
+    history_group: str
+
+    def normalized_history(self, obs: TensorDict) -> torch.Tensor:
+        """The history with each frame normalised by the policy's own o_t normaliser."""
+        history = obs[self.history_group]
+        frames = history.view(history.shape[0], -1, self.obs_dim)
+        return self.obs_normalizer(frames).reshape(history.shape)
+
+
+class EstimatorActor(_HistoryMixin, MLPModel):
+    def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
+                 estimator: dict, history_group: str = "history", **mlp_cfg) -> None:
+        est_class, est_cfg = resolve_class(estimator)
+        est = est_class(obs[history_group].shape[-1], **est_cfg)
+        self._feature_dim = est.feature_dim  # needed by MLPModel.__init__, before submodules may be set
+        super().__init__(obs, obs_groups, obs_set, output_dim, **mlp_cfg)
+        self.estimator = est
+        self.history_group = history_group
+        self.use_true_estimates = False  # bootstrapping: feed the true v_t, f_t instead of the estimates
+        self.last_estimate: Estimate | None = None
+
+    def _get_latent_dim(self) -> int:
+        return self.obs_dim + self._feature_dim
+
+    def estimate(self, obs: TensorDict) -> Estimate:
+        return self.estimator(self.normalized_history(obs))
+
+    def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
+        o = super().get_latent(obs, masks, hidden_state)
+        with torch.no_grad():  # the PPO loss never reaches the estimator
+            est = self.estimate(obs)
+            truth = (obs["base_lin_vel"], obs["fault"]) if self.use_true_estimates else (None, None)
+            features = self.estimator.features(est, *truth)
+        self.last_estimate = est
+        return torch.cat([o, features], dim=-1)
+
+
+class HistoryEncoderActor(_HistoryMixin, MLPModel):
+    def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
+                 latent_dim: int = 16, encoder_dims: tuple[int, ...] = (128, 64), history_group: str = "history",
+                 **mlp_cfg) -> None:
+        self._latent = latent_dim
+        super().__init__(obs, obs_groups, obs_set, output_dim, **mlp_cfg)
+        self.history_group = history_group
+        self.encoder = MLP(obs[history_group].shape[-1], latent_dim, encoder_dims, mlp_cfg.get("activation", "elu"))
+
+    def _get_latent_dim(self) -> int:
+        return self.obs_dim + self._latent
+
+    def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
+        o = super().get_latent(obs, masks, hidden_state)
+        return torch.cat([o, self.encoder(self.normalized_history(obs))], dim=-1)

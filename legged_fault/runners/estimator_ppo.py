@@ -1,0 +1,102 @@
+"""PPO with the estimator loss L_FEM (paper eq. 5), on rsl-rl-lib 5.5.1's PPO.
+
+PPO's own update runs first, on features the rollout also saw (so its ratio starts at 1 for
+every minibatch); then the estimator trains on the same stored batch, with its own optimizer,
+for the same epochs and minibatches. The reconstruction target o_{t+1} is stored beside o_t
+as the group `next_policy`: the env's `terminal_obs`, which is the observation that followed
+o_t in the same env (the terminal one where the env reset).
+"""
+
+from __future__ import annotations
+
+from itertools import chain
+
+import torch
+import torch.nn as nn
+from rsl_rl.algorithms import PPO
+from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
+from tensordict import TensorDict
+
+from legged_fault.modules.actors import EstimatorActor
+from legged_fault.modules.femnet import Targets
+
+NEXT_OBS = "next_policy"
+
+
+def fault_metrics(prob: torch.Tensor, truth: torch.Tensor) -> dict[str, torch.Tensor]:
+    """F1 of the failed-joint class over all entries, and the rate of envs with all 12 bits right."""
+    pred = prob > 0.5
+    true = truth > 0.5
+    tp = (pred & true).sum()
+    f1 = 2 * tp / (pred.sum() + true.sum()).clamp(min=1)
+    # no fault anywhere and none predicted is a perfect score, not 0/0
+    f1 = torch.where(pred.sum() + true.sum() == 0, torch.ones_like(f1), f1.float())
+    return {"fault_f1": f1, "fault_exact": (pred == true).all(-1).float().mean()}
+
+
+class EstimatorPPO(PPO):
+    actor: EstimatorActor
+
+    def __init__(self, actor: EstimatorActor, critic, storage, estimator_learning_rate: float = 1e-3,
+                 bootstrap_iterations: int = 0, **ppo_cfg) -> None:
+        super().__init__(actor, critic, storage, **ppo_cfg)
+        optimizer = resolve_optimizer(ppo_cfg.get("optimizer", "adam"))
+        estimator = set(self._raw_actor.estimator.parameters())
+        policy_params = [p for p in self._raw_actor.parameters() if p not in estimator]
+        # PPO's optimizer must not step the estimator: it learns from L_FEM alone
+        self.optimizer = optimizer(chain(policy_params, self.critic.parameters()), lr=self.learning_rate)
+        self.estimator_optimizer = optimizer(self._raw_actor.estimator.parameters(), lr=estimator_learning_rate)
+        self.bootstrap_iterations = bootstrap_iterations
+        self.iteration = 0
+        storage.observations[NEXT_OBS] = torch.zeros_like(storage.observations["policy"])
+        self._sync_bootstrap()
+
+    def _sync_bootstrap(self) -> None:
+        self._raw_actor.use_true_estimates = self.iteration < self.bootstrap_iterations
+
+    def process_env_step(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
+        est = self._raw_actor.last_estimate  # from act() on the observation of this transition
+        observed = self.transition.observations
+        observed[NEXT_OBS] = extras["terminal_obs"].to(self.device)
+        log = extras.setdefault("log", {})
+        log["Estimator/lin_vel_error"] = (est.lin_vel - observed["base_lin_vel"]).norm(dim=-1).mean()
+        if est.fault_logits is not None:
+            for key, value in fault_metrics(est.fault_prob, observed["fault"]).items():
+                log[f"Estimator/{key}"] = value
+        super().process_env_step(obs, rewards, dones, extras)
+
+    def update(self) -> dict[str, float]:
+        losses = super().update()  # leaves the stored batch in place (it only rewinds the cursor)
+        sums: dict[str, float] = {}
+        count = 0
+        actor, estimator = self._raw_actor, self._raw_actor.estimator
+        for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
+            obs = batch.observations
+            est = actor.estimate(obs)
+            targets = Targets(obs["base_lin_vel"], obs["fault"], actor.obs_normalizer(obs[NEXT_OBS]))
+            parts = estimator.losses(est, targets)
+            self.estimator_optimizer.zero_grad()
+            estimator.total(parts).backward()
+            if self.is_multi_gpu:
+                reduce_gradients_in_buckets(estimator.parameters(), self.gpu_world_size, self.grad_reduce_bucket_mb)
+            nn.utils.clip_grad_norm_(estimator.parameters(), self.max_grad_norm)
+            self.estimator_optimizer.step()
+            for key, value in parts.items():
+                sums[key] = sums.get(key, 0.0) + value.item()
+            count += 1
+        self.estimator_optimizer.zero_grad()  # no stale gradients for PPO's reduction to carry
+        self.iteration += 1
+        self._sync_bootstrap()
+        return losses | {key: value / count for key, value in sums.items()}
+
+    def save(self) -> dict:
+        return super().save() | {"estimator_optimizer_state_dict": self.estimator_optimizer.state_dict(),
+                                 "estimator_iteration": self.iteration}
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        load_iteration = super().load(loaded_dict, load_cfg, strict)
+        if load_cfg is None or load_cfg.get("optimizer"):
+            self.estimator_optimizer.load_state_dict(loaded_dict["estimator_optimizer_state_dict"])
+        self.iteration = loaded_dict.get("estimator_iteration", 0)
+        self._sync_bootstrap()
+        return load_iteration

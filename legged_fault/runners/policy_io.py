@@ -1,0 +1,52 @@
+"""A trained policy from a checkpoint, for rollouts, evaluation and export."""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.utils import resolve_class
+from tensordict import TensorDict
+
+from legged_fault.config import ConfigError
+from legged_fault.modules.actors import EstimatorActor
+from legged_fault.runners.runner import obs_layout, read_checkpoint
+
+
+class LoadedPolicy:
+    """The deterministic policy (the action mean) of a checkpoint, in eval mode."""
+
+    def __init__(self, ckpt: dict, obs: TensorDict, device: str = "cpu"):
+        self.variant, self.phase = ckpt["variant"], ckpt.get("phase", "rl")
+        cfg = ckpt["train_cfg"]
+        role = "student" if self.phase == "student" else "actor"
+        model_class, model_cfg = resolve_class(cfg[role])
+        self.model = model_class(obs, cfg["obs_groups"], role, 12, **model_cfg).to(device)
+        self.model.load_state_dict(ckpt[f"{role}_state_dict"])
+        self.model.eval()
+        self.iteration = ckpt["iter"]
+
+    @torch.no_grad()
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        return self.model(obs)
+
+    @torch.no_grad()
+    def estimates(self, obs: TensorDict) -> dict[str, torch.Tensor]:
+        """The estimator's velocity and fault probabilities, for variants that have one."""
+        if not isinstance(self.model, EstimatorActor):
+            return {}
+        est = self.model.estimate(obs)
+        out = {"lin_vel": est.lin_vel}
+        if est.fault_logits is not None:
+            out["fault"] = est.fault_prob
+        return out
+
+
+def load_policy(path: str, env, device: str = "cpu") -> LoadedPolicy:
+    ckpt = read_checkpoint(path, device)
+    if "variant" not in ckpt or "train_cfg" not in ckpt:
+        raise ConfigError(f"checkpoint {path!r} was not written by legged-fault train")
+    obs = env.get_observations()
+    layout = obs_layout(obs)
+    if ckpt["obs_layout"] != layout:
+        raise ConfigError(f"checkpoint {path!r} expects observation groups {ckpt['obs_layout']}, the env gives "
+                          f"{layout}: build the env as it was trained (e.g. its history length)")
+    return LoadedPolicy(ckpt, obs.to(device), device)

@@ -1,0 +1,133 @@
+"""The variants, in one place: each is an rsl-rl train config over the same env, curricula and faults.
+
+| variant | policy input | estimator (its loss) |
+|---|---|---|
+| `dreamflex` | o_t, v_t, f_t, z~_t = FiLM(f_t) z_t | FEMNet over the history (BCE on f + MSE on v + VAE) |
+| `no_fault_vector` | o_t, v_t, z_t | CENet as in DreamWaQ (MSE on v + VAE) |
+| `no_modulation` | o_t, v_t, f_t, z_t | FEMNet without FiLM (BCE + MSE + VAE) |
+| `oracle` | o_t and the privileged state (true v_t, f_t, d_t, height scan) | none |
+| `ftnet` | o_t, v_t, f_t | after FT-Net: 1D-CNN adaptor over 50 observations (MSE + BCE) |
+| `kim` | teacher: as `oracle`; student: o_t, encoder(history) | after Kim et al.: the student's history encoder (an implicit joint-state estimator) learns by distilling the teacher's actions |
+
+Every critic sees the privileged state. The baselines use our reward set, not the ones their
+papers published (the paper trained them with their own).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from legged_fault.config import ConfigError
+
+VARIANTS = ("dreamflex", "no_fault_vector", "no_modulation", "oracle", "ftnet", "kim")
+FTNET_HISTORY = 50  # observations the FT-Net adaptor reads
+
+
+@dataclass
+class PPOCfg:
+    # paper Table II: clip 0.2, gamma 0.99, GAE 0.95, 4 minibatches, lr 1e-3, Adam; the rest legged_gym's
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    num_mini_batches: int = 4
+    learning_rate: float = 1e-3
+    num_learning_epochs: int = 5
+    entropy_coef: float = 0.01
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+    desired_kl: float = 0.01
+    schedule: str = "adaptive"
+
+
+@dataclass
+class EstimatorCfg:
+    latent_dim: int = 16  # DreamWaQ's CENet
+    encoder_dims: tuple[int, ...] = (128, 64)
+    decoder_dims: tuple[int, ...] = (64, 128)
+    modulation_dims: tuple[int, ...] = (64,)
+    kl_weight: float = 0.1  # beta of the beta-VAE (ours: the paper gives none)
+    learning_rate: float = 1e-3
+    # feed the policy the true v_t, f_t for the first iterations (off: the paper trains concurrently)
+    bootstrap_iterations: int = 0
+
+
+@dataclass
+class ModelCfg:
+    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)  # paper / DreamWaQ, ELU
+    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    init_noise_std: float = 1.0
+    obs_normalization: bool = True  # rsl-rl's empirical normaliser on policy and estimator inputs
+
+
+@dataclass
+class AlgorithmCfg:
+    num_steps_per_env: int = 24
+    save_interval: int = 50
+    ppo: PPOCfg = field(default_factory=PPOCfg)
+    estimator: EstimatorCfg = field(default_factory=EstimatorCfg)
+    model: ModelCfg = field(default_factory=ModelCfg)
+
+
+def check_variant(name: str) -> None:
+    if name not in VARIANTS:
+        raise ConfigError(f"unknown variant {name!r}; allowed: {', '.join(VARIANTS)}")
+
+
+def phases(variant: str) -> tuple[str, ...]:
+    return ("teacher", "student") if variant == "kim" else ("rl",)
+
+
+def history_length(variant: str, default: int) -> int:
+    return FTNET_HISTORY if variant == "ftnet" else default
+
+
+def _mlp(cfg: ModelCfg, hidden: tuple[int, ...], stochastic: bool, init_std: float | None = None) -> dict:
+    out = {"hidden_dims": list(hidden), "activation": cfg.activation, "obs_normalization": cfg.obs_normalization}
+    if stochastic:
+        out["distribution_cfg"] = {"class_name": "GaussianDistribution",
+                                   "init_std": cfg.init_noise_std if init_std is None else init_std}
+    return out
+
+
+def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl") -> dict:
+    """The rsl-rl train config of a variant (and phase, for `kim`)."""
+    check_variant(variant)
+    m, est = cfg.model, cfg.estimator
+    critic = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.critic_hidden_dims, False)}
+    actor: dict = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.actor_hidden_dims, True)}
+    algorithm = {"class_name": "rsl_rl.algorithms:PPO", **asdict(cfg.ppo)}
+    obs_groups = {"actor": ["policy"], "critic": ["privileged"]}
+    femnet = {"class_name": "legged_fault.modules.femnet:FEMNet", "latent_dim": est.latent_dim,
+              "encoder_dims": list(est.encoder_dims), "decoder_dims": list(est.decoder_dims),
+              "modulation_dims": list(est.modulation_dims), "kl_weight": est.kl_weight,
+              "activation": m.activation}
+    estimators = {
+        "dreamflex": femnet,
+        "no_fault_vector": femnet | {"estimate_fault": False, "modulate": False},
+        "no_modulation": femnet | {"modulate": False},
+        "ftnet": {"class_name": "legged_fault.modules.femnet:FTNetAdaptor", "activation": m.activation},
+    }
+    if variant in estimators:
+        actor = actor | {"class_name": "legged_fault.modules.actors:EstimatorActor", "estimator": estimators[variant]}
+        algorithm = algorithm | {"class_name": "legged_fault.runners.estimator_ppo:EstimatorPPO",
+                                 "estimator_learning_rate": est.learning_rate,
+                                 "bootstrap_iterations": est.bootstrap_iterations}
+    elif variant == "oracle" or phase == "teacher":
+        obs_groups["actor"] = ["policy", "privileged"]
+    result = {"num_steps_per_env": cfg.num_steps_per_env, "save_interval": cfg.save_interval,
+              "obs_groups": obs_groups, "actor": actor, "critic": critic, "algorithm": algorithm,
+              "logger": "tensorboard"}
+    if phase == "student":
+        student = {"class_name": "legged_fault.modules.actors:HistoryEncoderActor", "latent_dim": est.latent_dim,
+                   "encoder_dims": list(est.encoder_dims), **_mlp(m, m.actor_hidden_dims, True, init_std=0.1)}
+        teacher = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.actor_hidden_dims, True)}
+        result |= {
+            "obs_groups": {"student": ["policy"], "teacher": ["policy", "privileged"]},
+            "student": student, "teacher": teacher,
+            "algorithm": {"class_name": "rsl_rl.algorithms:Distillation", "num_learning_epochs": 1,
+                          "learning_rate": cfg.ppo.learning_rate, "max_grad_norm": cfg.ppo.max_grad_norm,
+                          "gradient_length": cfg.num_steps_per_env},  # one backward per rollout
+        }
+        del result["actor"], result["critic"]
+    return result

@@ -1,0 +1,240 @@
+"""The task env as an rsl-rl VecEnv: observation groups, history, fresh tensors, terminal
+observations, resets, the standing-robot constants, pushes and determinism."""
+
+import pytest
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from legged_fault.envs.disturbances import PushCfg
+from legged_fault.envs.faults import FaultCfg
+from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
+from legged_fault.envs.observations import ObservationCfg
+from legged_fault.envs.robot import RobotCfg
+from legged_fault.envs.terrain import TerrainCfg
+from tests.task_helpers import random_actions, task_cfg
+
+GROUPS = {"policy": 45, "history": 5 * 45, "privileged": 45 + 3 + 12 + 3 + 17 * 11, "base_lin_vel": 3, "fault": 12}
+GRAVITY = slice(3, 6)  # projected gravity in o_t
+UPSIDE_DOWN = torch.tensor([0.0, 1.0, 0.0, 0.0], dtype=torch.float64)  # w, x, y, z: turned over about x
+
+
+def _step_groups(env, actions):
+    obs, rewards, dones, extras = env.step(actions)
+    assert isinstance(obs, TensorDict) and obs.batch_size == torch.Size([env.num_envs])
+    return obs, rewards, dones, extras
+
+
+def test_groups_and_shapes():
+    env = FaultLocomotionEnv(task_cfg(4, pushes=PushCfg()))
+    assert isinstance(env, VecEnv) and env.num_envs == 4 and env.num_actions == 12
+    assert env.max_episode_length == 1000  # 20 s at 50 Hz
+    for obs in (env.get_observations(), _step_groups(env, torch.zeros(4, 12))[0]):
+        assert {k: v.shape[1] for k, v in obs.items()} == GROUPS
+        assert all(v.dtype == torch.float32 and v.shape[0] == 4 for v in obs.values())
+    obs, rewards, dones, extras = env.step(torch.zeros(4, 12))
+    assert rewards.shape == (4,) and dones.shape == (4,) and extras["time_outs"].shape == (4,)
+    assert extras["terminal_obs"].shape == (4, 45)
+    # privileged = clean o_t, then v_t (x2), f_t, d_t (x0.01) and the height scan
+    assert torch.allclose(obs["privileged"][:, 45:48], 2.0 * obs["base_lin_vel"])
+    assert torch.equal(obs["privileged"][:, 48:60], obs["fault"])
+
+
+def test_history_is_newest_first_and_filled_at_reset():
+    env = FaultLocomotionEnv(task_cfg(4))
+    first = env.get_observations()
+    # after a reset every frame is the first observation
+    assert torch.equal(first["history"], first["policy"].repeat(1, 5))
+    frames = [first["policy"]]
+    for a in random_actions(6, 4):
+        obs, *_ = env.step(a)
+        frames.insert(0, obs["policy"])
+        assert torch.equal(obs["history"][:, :45], obs["policy"])
+        assert torch.equal(obs["history"][:, 45:90], frames[1])
+    assert torch.equal(obs["history"], torch.cat(frames[:5], 1))
+
+
+def test_history_length_is_configurable():
+    env = FaultLocomotionEnv(task_cfg(2, observations=ObservationCfg(history_length=6)))
+    obs, *_ = env.step(torch.zeros(2, 12))
+    assert obs["history"].shape == (2, 6 * 45)
+
+
+def test_policy_obs_terms_are_scaled_as_designed_and_noise_is_on_by_default():
+    assert TaskCfg().observations.noise
+    cfg = task_cfg(2)
+    cfg.observations.noise = False
+    env = FaultLocomotionEnv(cfg)
+    env.commands.fix((0.5, -0.4, 0.8))
+    env.reset_envs(torch.arange(2))
+    a = random_actions(1, 2)[0]
+    obs, *_ = env.step(a)
+    o = obs["policy"]
+    torch.testing.assert_close(o[:, 0:3], 0.25 * env.base_ang_vel)
+    torch.testing.assert_close(o[:, 3:6], env.projected_gravity)
+    torch.testing.assert_close(o[:, 6:9], torch.tensor([[1.0, -0.8, 0.2]] * 2))
+    torch.testing.assert_close(o[:, 9:21], env.joint_pos - env.default_joint_pos)
+    torch.testing.assert_close(o[:, 21:33], 0.05 * env.joint_vel)
+    torch.testing.assert_close(o[:, 33:45], a)
+    # with noise, the policy sees o_t + noise within the documented bounds; the critic's copy is clean
+    noisy = FaultLocomotionEnv(task_cfg(2))
+    noisy.commands.fix((0.5, -0.4, 0.8))
+    obs, *_ = noisy.step(a)
+    clean = obs["privileged"][:, :45]
+    bound = torch.cat([torch.full((3,), 0.2 * 0.25), torch.full((3,), 0.05), torch.zeros(3),
+                       torch.full((12,), 0.01), torch.full((12,), 1.5 * 0.05), torch.zeros(12)])
+    diff = (obs["policy"] - clean).abs()
+    assert (diff <= bound + 1e-6).all() and (diff[:, bound > 0] > 0).all()
+
+
+def test_returned_tensors_are_fresh_every_step():
+    env = FaultLocomotionEnv(task_cfg(6, episode_length=0.1))  # resets inside step every 5 steps
+    kept = []
+    for t, a in enumerate(random_actions(12, 6)):
+        obs, rewards, dones, extras = env.step(a)
+        kept.append(({k: v for k, v in obs.items()}, {k: v.clone() for k, v in obs.items()},
+                     rewards, rewards.clone(), extras["terminal_obs"], extras["terminal_obs"].clone()))
+        if t == 7:
+            env.reset_envs(torch.tensor([1, 4]))  # a reset outside step touches no returned tensor either
+    for groups, copies, rewards, reward_copy, terminal, terminal_copy in kept:
+        for key in groups:
+            assert torch.equal(groups[key], copies[key]), key
+        assert torch.equal(rewards, reward_copy) and torch.equal(terminal, terminal_copy)
+
+
+def test_terminal_obs_shows_the_end_state_while_obs_is_the_fresh_spawn():
+    env = FaultLocomotionEnv(task_cfg(4))
+    env.step(torch.zeros(4, 12))
+    qpos, qvel = env.sim.standing_state(1)
+    qpos[0, 3:7] = UPSIDE_DOWN
+    env.sim.reset(torch.tensor([2]), qpos, qvel)
+    obs, _, dones, extras = env.step(torch.zeros(4, 12))
+    assert dones.tolist() == [0, 0, 1, 0] and not extras["time_outs"].any()
+    terminal = extras["terminal_obs"]
+    assert terminal[2, GRAVITY][2] > 0.9  # it ended upside down: gravity points up in the body frame
+    assert obs["policy"][2, GRAVITY][2] < -0.9  # and starts again upright
+    assert torch.equal(obs["history"][2], obs["policy"][2].repeat(5))
+    keep = [0, 1, 3]
+    assert torch.equal(terminal[keep], obs["policy"][keep])
+    assert "log" in extras and extras["log"]["Env/unstable_resets"] == 0
+
+
+def test_unstable_envs_are_reset_counted_and_logged():
+    env = FaultLocomotionEnv(task_cfg(4))
+    env.step(torch.zeros(4, 12))
+    qpos, qvel = env.sim.standing_state(1)
+    qvel[0, 6:] = 1e9  # an exploding joint
+    env.sim.reset(torch.tensor([1]), qpos, qvel)
+    obs, rewards, dones, extras = env.step(torch.zeros(4, 12))
+    assert dones.tolist() == [0, 1, 0, 0]
+    assert extras["log"]["Env/unstable_resets"] == 1
+    assert torch.isfinite(rewards).all() and all(torch.isfinite(v).all() for v in obs.values())
+    assert env.sim.qvel[1].abs().max() < 1.0  # a fresh spawn
+
+
+def test_timeouts_are_flagged_as_time_outs():
+    env = FaultLocomotionEnv(task_cfg(3, episode_length=0.1))
+    for t in range(5):
+        _, _, dones, extras = env.step(torch.zeros(3, 12))
+        expected = t == 4
+        assert dones.bool().tolist() == [expected] * 3 and extras["time_outs"].tolist() == [expected] * 3
+    assert (env.episode_length_buf == 0).all()
+    log = extras["log"]
+    for key in ("Curriculum/terrain_level", "Curriculum/fault_q_range", "Curriculum/fault_k_low",
+                "Faults/faulty_fraction", "Env/unstable_resets"):
+        assert key in log
+
+
+def test_without_auto_reset_done_envs_are_left_alone():
+    cfg = task_cfg(4, episode_length=0.1, auto_reset=False)
+    env = FaultLocomotionEnv(cfg)
+    for _ in range(5):
+        obs, _, dones, extras = env.step(torch.zeros(4, 12))
+    assert dones.all() and "log" not in extras
+    assert (env.episode_length_buf == 5).all()
+    # the returned observation is the end state, with the end state first in the history
+    assert torch.equal(extras["terminal_obs"], obs["policy"])
+    assert torch.equal(obs["history"][:, :45], obs["policy"])
+    before = obs["policy"].clone()
+    env.reset_envs(torch.tensor([0, 2]))
+    fresh = env.get_observations()
+    assert (env.episode_length_buf == torch.tensor([0, 5, 0, 5])).all()
+    assert torch.equal(fresh["policy"][[1, 3]], before[[1, 3]])  # the others keep theirs, noise and all
+    assert torch.equal(fresh["history"][[0, 2]], fresh["policy"][[0, 2]].repeat(1, 5))
+    assert torch.equal(fresh["history"][[1, 3], :45], before[[1, 3]])
+
+
+def test_standing_height_and_foot_height_match_the_task_constants():
+    """Zero action on flat ground, no faults, no pushes, no noise: after 5 s the robot has settled."""
+    cfg = task_cfg(2, faults=FaultCfg(fault_probability=0.0))
+    cfg.observations.noise = False
+    env = FaultLocomotionEnv(cfg)
+    heights, feet = [], []
+    for t in range(250):
+        _, _, dones, _ = env.step(torch.zeros(2, 12))
+        assert not dones.any()
+        if t >= 225:
+            heights.append(env.base_height.clone())
+            feet.append(env.foot_pos_body[..., 2].mean(1))  # the one constant stands for all four feet
+    assert torch.stack(heights).mean().item() == pytest.approx(cfg.base_height_target, abs=5e-3)
+    assert torch.stack(feet).mean().item() == pytest.approx(cfg.standing_foot_z, abs=5e-3)
+
+
+def test_push_force_reaches_the_simulator_and_accelerates_the_trunk():
+    # in free fall (3 m up, no contacts) the push alone changes the horizontal momentum
+    pushes = PushCfg(max_force=60.0, duration=0.2, interval=(0.1, 0.1))
+    cfg = task_cfg(4, pushes=pushes, robot=RobotCfg(spawn_height=3.0))
+    env = FaultLocomotionEnv(cfg)
+    xfrc = env.sim.batch.bind("xfrc_applied")
+    trunk = env.sim.model.body("trunk").id
+    mass = float(env.sim.model.body_subtreemass[trunk])
+    v_start = env.sim.qvel[:, :2].clone()
+    impulse = torch.zeros(4, 2, dtype=torch.float64)
+    pushed_steps = 0
+    for _ in range(20):
+        obs, _, dones, _ = env.step(torch.zeros(4, 12))
+        assert not dones.any()
+        applied = torch.from_numpy(xfrc[:, trunk, :3].copy()).float()  # the force during this step
+        d_t = obs["privileged"][:, 60:63] / 0.01
+        torch.testing.assert_close(d_t, applied, rtol=1e-5, atol=1e-4)
+        assert torch.equal(applied, env.pushes.force) and (applied[:, 2] == 0).all()
+        impulse += applied[:, :2].double() * env.dt
+        pushed_steps += int((applied.norm(dim=1) > 1.0).sum())
+    assert pushed_steps >= 4 * 9  # every env was pushed for about 0.2 s
+    # the trunk's velocity change is the impulse over the robot's mass (the legs' relative motion
+    # makes the trunk's velocity differ from the centre of mass's by a few mm/s)
+    dv = env.sim.qvel[:, :2] - v_start
+    torch.testing.assert_close(dv, impulse / mass, rtol=0.03, atol=5e-3)
+    assert (impulse.norm(dim=1) / mass > 0.05).all()
+    assert float(env.pushes.force.norm(dim=1).max()) <= 60.0
+
+
+def test_pushes_default_to_up_to_60_n_for_0_2_s_every_4_to_8_s():
+    p = TaskCfg().pushes
+    assert (p.enabled, p.max_force, p.duration, p.interval) == (True, 60.0, 0.2, (4.0, 8.0))
+
+
+def test_same_seed_same_rollout_and_another_seed_differs():
+    def run(seed: int) -> list[torch.Tensor]:
+        cfg = task_cfg(8, nominal=False, seed=seed, pushes=PushCfg(interval=(0.2, 0.4)), episode_length=0.5)
+        env = FaultLocomotionEnv(cfg)
+        out = []
+        for a in random_actions(40, 8):
+            obs, rewards, dones, _ = env.step(a)
+            out += [obs["privileged"], obs["policy"], rewards, dones, env.sim.qpos.clone()]
+        return out
+
+    first, again, other = run(3), run(3), run(4)
+    assert all(torch.equal(a, b) for a, b in zip(first, again))
+    assert not torch.equal(first[-1], other[-1])
+
+
+def test_rough_terrain_gives_a_height_scan_and_a_terrain_level_log():
+    cfg = task_cfg(4, terrain=TerrainCfg(preset="rough", num_columns=2, num_levels=2, tile_size=4.0,
+                                         platform_size=1.0, border=1.0), episode_length=0.1)
+    env = FaultLocomotionEnv(cfg)
+    for _ in range(5):
+        obs, _, _, extras = env.step(torch.zeros(4, 12))
+    scan = obs["privileged"][:, 63:]
+    assert scan.shape == (4, 187) and scan.abs().max() <= 1.0 and scan.std() > 0
+    assert "Curriculum/terrain_level" in extras["log"]

@@ -1,0 +1,237 @@
+"""Joint faults (paper section II-B) in the task env: the physics of locked joints and weakened
+motors, the fault vector f_t with and without an onset, multi-joint faults, the failure
+curriculum, and bad fault specs."""
+
+import pytest
+import torch
+
+from legged_fault.config import ConfigError
+from legged_fault.envs.commands import parse_command
+from legged_fault.envs.faults import FailureCurriculum, FaultCfg, parse_scenario
+from legged_fault.envs.locomotion_env import FaultLocomotionEnv
+from legged_fault.envs.robot import JOINT_NAMES
+from tests.task_helpers import force, hold_in_air, random_actions, task_cfg
+
+Q_THR = 0.05  # rad, the paper's lock threshold (FaultCfg.lock_threshold)
+FR_CALF, RR_THIGH, FL_CALF, RL_HIP = (JOINT_NAMES.index(n) for n in ("FR_calf", "RR_thigh", "FL_calf", "RL_hip"))
+# The PD (Kp 28.5) holds a locked joint against the inertial torques of its swinging leg
+# (about 1.5 N m under random actions in the air): it deflects up to ~0.055 rad beyond q_cen +- q_thr.
+PD_SLACK = 0.07  # rad
+
+
+def test_fault_vector_follows_the_paper_joint_order():
+    assert JOINT_NAMES[5] == "FR_calf"  # the paper's 1-based i = 6
+    env = FaultLocomotionEnv(task_cfg(2))
+    force(env, ["FR_calf:locked", "RR_thigh:weakened:0.2"])
+    expected = torch.zeros(2, 12)
+    expected[:, [FR_CALF, RR_THIGH]] = 1.0
+    obs = env.get_observations()
+    assert torch.equal(obs["fault"], expected)
+    assert torch.equal(obs["privileged"][:, 48:60], expected)  # after o_t (45) and v_t (3)
+
+
+def test_locked_joint_stays_near_q_cen_while_healthy_joints_swing(held_robot):
+    env = FaultLocomotionEnv(task_cfg(4, robot=held_robot))
+    force(env, ["FR_calf:locked:-1.2", "RL_hip:locked"])
+    hold_in_air(env)
+    q_cen = env.faults.q_cen[0, [FR_CALF, RL_HIP]]
+    assert q_cen.tolist() == pytest.approx([-1.2, env.default_joint_pos[RL_HIP].item()])
+    locked = [FR_CALF, RL_HIP]
+    healthy = [j for j in range(12) if j not in locked]
+    angles = []
+    for t, a in enumerate(random_actions(150, 4)):  # 3 s
+        env.step(a)
+        # the simulator holds q_des over the step's substeps: every substep's q_des is this one
+        target = env.sim.joint_targets[:, locked].float()
+        assert ((target - q_cen).abs() <= Q_THR + 1e-6).all(), t
+        if t >= 25:  # after the move from the default -1.5 rad to q_cen = -1.2
+            angles.append(env.joint_pos.clone())
+    angles = torch.stack(angles)
+    assert ((angles[..., locked] - q_cen).abs() <= Q_THR + PD_SLACK).all()
+    swing = angles.amax(0) - angles.amin(0)  # (N, 12) range of motion of each joint
+    assert (swing[:, locked] < 2 * (Q_THR + PD_SLACK)).all()
+    assert (swing[:, healthy] > 0.3).all()  # a healthy joint follows q_des over +-0.25 rad and more
+    assert swing[:, healthy].min() > 2 * swing[:, locked].max()
+
+
+def test_pd_law_with_faults_substep_by_substep(held_robot):
+    """Every substep: tau = k_tau * clip(Kp (q_des' - q) - Kd qdot), q_des' = the lock's clip of q_des."""
+    env = FaultLocomotionEnv(task_cfg(3, robot=held_robot, decimation=1))
+    force(env, ["RR_thigh:weakened:0.3", "FL_calf:weakened:0.0", "FR_calf:locked"])
+    hold_in_air(env)
+    robot = env.cfg.sim.robot
+    limit = torch.tensor(robot.torque_limits, dtype=torch.float64)
+    k_tau = torch.ones(12, dtype=torch.float64)
+    k_tau[RR_THIGH], k_tau[FL_CALF] = env.faults.k_tau[0, RR_THIGH].item(), 0.0
+    assert k_tau[RR_THIGH].item() == pytest.approx(0.3)
+    q_cen = env.faults.q_cen[:, FR_CALF].double()
+    saturated = False
+    for t, a in enumerate(random_actions(100, 3, seed=1) * 3):  # large actions: the clip matters
+        qpos, qvel = env.sim.qpos.clone(), env.sim.qvel.clone()
+        env.step(a)
+        q_des = (env.default_joint_pos + env.cfg.action_scale * a).double()
+        targets = env.sim.joint_targets
+        clipped = torch.minimum(torch.maximum(q_des[:, FR_CALF], q_cen - Q_THR), q_cen + Q_THR)
+        torch.testing.assert_close(targets[:, FR_CALF], clipped, rtol=0, atol=1e-6)
+        others = [j for j in range(12) if j != FR_CALF]
+        torch.testing.assert_close(targets[:, others], q_des[:, others], rtol=0, atol=1e-6)
+        pd = robot.kp * (targets - qpos[:, 7:]) - robot.kd * qvel[:, 6:]
+        clip_pd = torch.maximum(torch.minimum(pd, limit), -limit)
+        torch.testing.assert_close(env.sim.joint_torque, k_tau * clip_pd, rtol=1e-10, atol=1e-10)
+        assert (env.sim.joint_torque[:, FL_CALF] == 0).all()  # k_tau = 0: no torque at all
+        saturated |= bool((pd[:, RR_THIGH].abs() > limit[RR_THIGH]).any())
+    assert saturated  # the weakened joint hit its limit: the scale came after the clip
+
+
+def test_fault_sets_in_at_its_onset_and_hold_locks_the_angle_of_then(held_robot):
+    onset = 0.3
+    env = FaultLocomotionEnv(task_cfg(2, robot=held_robot))
+    force(env, ["FR_calf:locked:hold", "RR_thigh:weakened:0.1"], onset=onset)
+    hold_in_air(env)
+    injected = torch.zeros(2, 12)
+    injected[:, [FR_CALF, RR_THIGH]] = 1.0
+    actions = random_actions(40, 2, seed=2)
+    flipped_at = None
+    for t, a in enumerate(actions):
+        obs, *_ = env.step(a)
+        if flipped_at is None and obs["fault"].any():
+            flipped_at = t
+            q_hold = env.joint_pos[:, FR_CALF].clone()
+            # `hold`: q_cen is the joint's angle when the fault set in, not the default angle
+            assert torch.equal(env.faults.q_cen[:, FR_CALF], q_hold)
+            assert (q_hold - env.default_joint_pos[FR_CALF]).abs().max() > 0.01
+        if flipped_at is None:  # healthy until the onset: q_des unclipped, full torque
+            assert torch.equal(obs["fault"], torch.zeros(2, 12))
+            q_des = env.default_joint_pos + env.cfg.action_scale * a
+            torch.testing.assert_close(env.sim.joint_targets.float(), q_des, rtol=0, atol=1e-6)
+        else:
+            assert torch.equal(obs["fault"], injected)
+            assert torch.equal(obs["privileged"][:, 48:60], injected)
+            if t > flipped_at:  # the lock acts from the step after the onset
+                assert ((env.sim.joint_targets[:, FR_CALF].float() - q_hold).abs() <= Q_THR + 1e-6).all()
+    assert flipped_at is not None
+    # f_t flips at the first step whose end passes the onset
+    assert onset - 1e-6 <= (flipped_at + 1) * env.dt < onset + env.dt + 1e-6
+    # a forced scenario is kept across resets: healthy again until the next onset
+    env.reset_envs(torch.tensor([0]))
+    assert env.get_observations()["fault"][0].sum() == 0 and env.get_observations()["fault"][1].sum() == 2
+
+
+def test_several_faulty_joints_at_once():
+    cfg = task_cfg(32, faults=FaultCfg(fault_probability=1.0, max_faulty_joints=3))
+    env = FaultLocomotionEnv(cfg)
+    counts = []
+    for _ in range(4):
+        env.reset_envs(torch.arange(32))
+        f = env.get_observations()["fault"]
+        counts.append(f.sum(1))
+        assert ((f == 0) | (f == 1)).all()
+        # the simulator carries exactly the faults f_t names
+        locked = torch.isfinite(torch.as_tensor(env.sim._target_low)).float()
+        weakened = (env.sim.torque_scale < 1).float()
+        assert torch.equal(locked + weakened, f.double())
+    counts = torch.cat(counts)
+    assert counts.min() >= 1 and counts.max() <= 3
+    assert set(counts.tolist()) == {1.0, 2.0, 3.0}
+
+
+# --- the failure curriculum ---
+
+
+def _curriculum(**kw) -> tuple[FailureCurriculum, torch.Tensor, torch.Tensor]:
+    env_default = torch.tensor([0.1, 0.8, -1.5] * 4)
+    ranges = torch.tensor([[-0.863, 0.863], [-0.686, 4.501], [-2.818, -0.888]] * 4)
+    return FailureCurriculum(FaultCfg(**kw), env_default, ranges), env_default, ranges
+
+
+def test_failure_curriculum_widens_only_past_the_threshold_by_the_stated_steps():
+    cur, default, ranges = _curriculum()
+    max_per_step = 0.03
+    assert torch.equal(cur.q_low, default) and torch.equal(cur.q_high, default) and cur.k_low.item() == 0.25
+    for reward in (0.0, 0.5 * max_per_step, 0.7 * max_per_step):  # at the threshold is not past it
+        assert not cur.update(reward, max_per_step)
+    assert torch.equal(cur.q_low, default) and cur.k_low.item() == 0.25 and cur.level == 0
+    assert cur.update(0.71 * max_per_step, max_per_step)
+    torch.testing.assert_close(cur.q_low, default - 0.05)
+    torch.testing.assert_close(cur.q_high, default + 0.05)
+    assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
+    for _ in range(200):
+        cur.update(max_per_step, max_per_step)
+    # bounded by the joint limits and by 0
+    assert torch.equal(cur.q_low, ranges[:, 0]) and torch.equal(cur.q_high, ranges[:, 1])
+    assert cur.k_low.item() == 0.0
+    assert ((cur.q_low <= cur.q_high)).all()
+
+
+def test_failure_curriculum_off_samples_the_full_ranges():
+    cur, _, ranges = _curriculum(curriculum=False)
+    assert torch.equal(cur.q_low, ranges[:, 0]) and torch.equal(cur.q_high, ranges[:, 1])
+    assert cur.k_low.item() == 0.0 and not cur.update(1.0, 0.03)
+
+
+def test_env_updates_the_failure_curriculum_at_most_once_per_interval():
+    interval = 7
+    # episodes of 0.1 s end every 5 steps, out of step with the updates; a zero threshold lets every
+    # update that has finished episodes widen
+    cfg = task_cfg(4, episode_length=0.1, faults=FaultCfg(update_interval=interval, reward_threshold=0.0))
+    env = FaultLocomotionEnv(cfg)
+    levels = []
+    for a in random_actions(23, 4):
+        env.step(a)
+        levels.append(env.faults.curriculum.level)
+    changes = [t + 1 for t in range(1, len(levels)) if levels[t] != levels[t - 1]]
+    assert changes == [7, 14, 21]  # once per interval, though episodes ended at steps 5, 10, 15, 20
+    assert levels[-1] == 3
+    assert env.faults.curriculum.k_low.item() == pytest.approx(0.25 - 3 * 0.0125)
+
+
+def test_env_never_widens_when_the_threshold_is_not_passed():
+    cfg = task_cfg(4, episode_length=0.1, faults=FaultCfg(update_interval=5, reward_threshold=1.0))
+    env = FaultLocomotionEnv(cfg)
+    for a in random_actions(30, 4):
+        env.step(a)
+    assert env.faults.curriculum.level == 0
+    assert torch.equal(env.faults.curriculum.q_low, env.default_joint_pos)
+
+
+# --- bad input ---
+
+
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("FX_calf:locked", ["unknown joint", "FL_hip", "RR_calf"]),
+        ("FR_calf:broken", ["unknown fault kind", "locked", "weakened"]),
+        ("FR_calf:locked:0.5", ["q_cen 0.5", "joint range", "-2.818", "-0.888"]),
+        ("FR_calf:locked:stiff", ["q_cen in rad", "hold"]),
+        ("RR_thigh:weakened:1.5", ["k_tau 1.5", "[0, 1]"]),
+        ("RR_thigh:weakened:-0.1", ["k_tau -0.1", "[0, 1]"]),
+        ("FR_calf", ["JOINT:KIND[:VALUE]", "none"]),
+        ("FR_calf:locked:1:2", ["JOINT:KIND[:VALUE]"]),
+    ],
+)
+def test_bad_fault_spec_is_one_clear_line(spec, words):
+    ranges = torch.tensor([[-0.863, 0.863], [-0.686, 4.501], [-2.818, -0.888]] * 4)
+    with pytest.raises(ConfigError) as info:
+        parse_scenario([spec], 0.0, ranges)
+    message = str(info.value)
+    assert "\n" not in message
+    for word in words:
+        assert word in message, (word, message)
+
+
+def test_scenario_rejects_two_faults_on_one_joint_and_a_negative_onset():
+    ranges = torch.tensor([[-0.863, 0.863], [-0.686, 4.501], [-2.818, -0.888]] * 4)
+    with pytest.raises(ConfigError, match="one fault at a time"):
+        parse_scenario(["FR_calf:locked", "FR_calf:weakened:0.1"], 0.0, ranges)
+    with pytest.raises(ConfigError, match="onset must be >= 0"):
+        parse_scenario(["FR_calf:locked"], -1.0, ranges)
+    assert parse_scenario(["none"], 0.0, ranges).faults == []
+
+
+@pytest.mark.parametrize("text", ["1,0", "1,0,0,0", "fast,0,0", ""])
+def test_malformed_command_is_one_clear_line(text):
+    with pytest.raises(ConfigError, match=r"three numbers vx,vy,yaw") as info:
+        parse_command(text)
+    assert "\n" not in str(info.value)
+    assert parse_command("0.5,-0.2,0.1") == (0.5, -0.2, 0.1)

@@ -1,0 +1,225 @@
+"""FEMNet, EstimatorPPO and the runner: shapes, losses, targets, PPO ratio, checkpoints, resume, gloo."""
+
+from __future__ import annotations
+
+import os
+import socket
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from legged_fault import cli
+from legged_fault.config import ConfigError
+from legged_fault.envs.locomotion_env import FaultLocomotionEnv
+from legged_fault.modules.femnet import FEMNet, Targets
+from legged_fault.runners.estimator_ppo import NEXT_OBS, EstimatorPPO, fault_metrics
+from legged_fault.runners.policy_io import load_policy
+from legged_fault.runners.runner import FaultRunner, collect
+from legged_fault.runners.variants import VARIANTS, history_length, phases, train_cfg
+from legged_fault.train import TrainCfg, checkpoints, load_experiment, train
+
+SMALL = {
+    "task.sim.num_envs": 16, "task.sim.threads": 1, "task.terrain.preset": "flat", "max_iterations": 2,
+    "algorithm.model.actor_hidden_dims": (64, 64), "algorithm.model.critic_hidden_dims": (64, 64),
+    "algorithm.num_steps_per_env": 8, "algorithm.save_interval": 1,
+}
+
+
+def small_cfg(tmp_path, variant: str = "dreamflex", **extra) -> TrainCfg:
+    return load_experiment("cpu", SMALL | {"variant": variant, "log_dir": str(tmp_path / variant)} | extra)
+
+
+def make_runner(cfg: TrainCfg, phase: str = "rl", log_dir=None) -> FaultRunner:
+    cfg.task.observations.history_length = history_length(cfg.variant, cfg.task.observations.history_length)
+    cfg.task.faults.update_interval = cfg.algorithm.num_steps_per_env
+    env = FaultLocomotionEnv(cfg.task)
+    return FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase), log_dir, "cpu", cfg.variant, phase)
+
+
+def rollout(runner: FaultRunner) -> None:
+    collect(runner.alg, runner.env, runner.cfg["num_steps_per_env"])
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_variant_builds_and_acts(tmp_path, variant):
+    cfg = small_cfg(tmp_path, variant)
+    for phase in phases(variant):
+        runner = make_runner(cfg, phase)
+        obs = runner.env.get_observations()
+        policy = runner.alg.get_policy()
+        assert policy(obs).shape == (16, 12)
+        if phase != "student":
+            assert runner.alg.critic(obs).shape == (16, 1)
+        expected_extra = {"dreamflex": 3 + 12 + 16, "no_fault_vector": 3 + 16, "no_modulation": 3 + 12 + 16,
+                          "ftnet": 3 + 12, "oracle": obs["privileged"].shape[1], "kim": None}[variant]
+        if expected_extra is not None:
+            assert policy.mlp[0].in_features == 45 + expected_extra
+        if variant == "ftnet":
+            assert obs["history"].shape == (16, 50 * 45)
+
+
+def test_estimator_loss_falls_on_a_fixed_batch():
+    torch.manual_seed(0)
+    net = FEMNet(history_dim=5 * 45)
+    history = torch.randn(512, 5 * 45)
+    mixing = torch.randn(8, 45) / 8**0.5  # o_{t+1} on an 8-d manifold: within the 16-d latent's reach
+    targets = Targets(lin_vel=history[:, :3] * 0.5, fault=(history[:, 3:15] > 1.0).float(),
+                      next_obs=history[:, :8] @ mixing)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    first = None
+    for _ in range(300):
+        parts = net.losses(net(history), targets)
+        loss = net.total(parts)
+        first = parts if first is None else first
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    for key in ("lin_vel_mse", "fault_bce", "recon"):
+        assert parts[key].item() < 0.5 * first[key].item(), key
+
+
+def test_fault_loss_is_bce_on_logits():
+    net = FEMNet(history_dim=45)
+    est = net(torch.zeros(4, 45))
+    est.fault_logits = torch.tensor([[40.0, -40.0] + [0.0] * 10] * 4)  # beyond float32 sigmoid saturation
+    truth = torch.tensor([[0.0, 1.0] + [0.0] * 10] * 4)
+    bce = net.losses(est, Targets(torch.zeros(4, 3), truth, torch.zeros(4, 45)))["fault_bce"]
+    # probabilities would round to exactly 0/1 and give log(0); logits give the exact value
+    expected = (40.0 + 40.0 + 10 * torch.log(torch.tensor(2.0))) / 12
+    assert torch.isfinite(bce) and bce.item() == pytest.approx(expected.item(), rel=1e-5)
+    assert bce.item() == pytest.approx(F.binary_cross_entropy_with_logits(est.fault_logits, truth).item())
+
+
+def test_fault_metrics_on_known_cases():
+    truth = torch.tensor([[0.0] * 5 + [1.0] + [0.0] * 6, [0.0] * 12])
+    perfect = fault_metrics(truth.clone(), truth)
+    assert perfect["fault_f1"] == 1.0 and perfect["fault_exact"] == 1.0
+    wrong = fault_metrics(torch.roll(truth, 1, dims=1), truth)  # the fault on the wrong joint
+    assert wrong["fault_f1"] == 0.0 and wrong["fault_exact"] == 0.5
+
+
+def test_reconstruction_target_is_the_next_observation_of_the_same_env(tmp_path):
+    cfg = small_cfg(tmp_path, **{"task.episode_length": 0.1})  # time-outs every 5 steps
+    runner = make_runner(cfg)
+    rollout(runner)
+    st = runner.alg.storage
+    nxt, policy, dones = st.observations[NEXT_OBS], st.observations["policy"], st.dones.squeeze(-1).bool()
+    assert dones.any() and (~dones[:-1]).any()
+    same = ~dones[:-1]
+    torch.testing.assert_close(nxt[:-1][same], policy[1:][same])  # the next storage row
+    # where the env reset, the target is the terminal observation, not the new episode's first one
+    ended = dones[:-1]
+    assert not torch.allclose(nxt[:-1][ended], policy[1:][ended])
+
+
+def test_ppo_ratio_starts_at_one(tmp_path):
+    runner = make_runner(small_cfg(tmp_path))
+    rollout(runner)
+    st, actor = runner.alg.storage, runner.alg.actor
+    obs = st.observations.flatten(0, 1)
+    actor(obs, stochastic_output=True)
+    log_prob = actor.get_output_log_prob(st.actions.flatten(0, 1))
+    torch.testing.assert_close(log_prob, st.actions_log_prob.flatten(0, 1).squeeze(-1), atol=1e-5, rtol=1e-5)
+
+
+def test_estimator_is_trained_by_its_own_loss_only(tmp_path):
+    runner = make_runner(small_cfg(tmp_path))
+    alg: EstimatorPPO = runner.alg
+    est_params = set(alg.actor.estimator.parameters())
+    ppo_params = {p for group in alg.optimizer.param_groups for p in group["params"]}
+    assert not est_params & ppo_params
+    assert est_params == {p for g in alg.estimator_optimizer.param_groups for p in g["params"]}
+    before = {k: v.clone() for k, v in alg.actor.estimator.state_dict().items()}
+    rollout(runner)
+    losses = alg.update()
+    assert {"fault_bce", "lin_vel_mse", "recon", "kl", "surrogate", "value"} <= losses.keys()
+    assert any(not torch.equal(before[k], v) for k, v in alg.actor.estimator.state_dict().items())
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
+    cfg = small_cfg(tmp_path, variant)
+    finals = train(cfg)
+    assert [p.name for p in finals] == ["model_1.pt"] * len(phases(variant))
+    run = tmp_path / variant
+    assert (run / "config.yaml").is_file() and "legged_fault" in (run / "version.txt").read_text()
+    assert list(run.glob("events.out.tfevents*"))
+    again = train(small_cfg(tmp_path, variant), resume=True)
+    assert [p.name for p in again] == ["model_3.pt"] * len(phases(variant))
+    names = [p.name for p in checkpoints(str(run))]
+    assert names == ["model_0.pt", "model_1.pt", "model_2.pt", "model_3.pt"]  # no iteration repeated
+    ckpt = torch.load(run / "model_3.pt", weights_only=False)
+    assert ckpt["iter"] == 3 and ckpt["variant"] == variant
+    assert "failure" in ckpt["env_state"]
+    if variant in ("dreamflex", "no_fault_vector", "no_modulation", "ftnet"):
+        assert "estimator_optimizer_state_dict" in ckpt
+
+
+def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path):
+    cfg = small_cfg(tmp_path, "dreamflex")
+    train(cfg)
+    other = small_cfg(tmp_path, "no_modulation", log_dir=str(tmp_path / "dreamflex"))
+    with pytest.raises(ConfigError, match="variant 'dreamflex'.*not 'no_modulation'"):
+        train(other, resume=True)
+    longer = small_cfg(tmp_path, "dreamflex", **{"task.observations.history_length": 6})
+    env = FaultLocomotionEnv(longer.task)
+    with pytest.raises(ConfigError, match="expects observation groups"):
+        load_policy(str(tmp_path / "dreamflex" / "model_1.pt"), env)
+
+
+def test_fresh_run_refuses_to_overwrite_checkpoints(tmp_path):
+    train(small_cfg(tmp_path))
+    with pytest.raises(ConfigError, match="already holds checkpoints"):
+        train(small_cfg(tmp_path))
+
+
+def test_loaded_checkpoint_acts_deterministically(tmp_path):
+    train(small_cfg(tmp_path))
+    env = FaultLocomotionEnv(small_cfg(tmp_path).task)
+    policy = load_policy(str(tmp_path / "dreamflex" / "model_1.pt"), env)
+    obs = env.get_observations()
+    first, second = policy.act(obs), policy.act(obs)
+    assert torch.equal(first, second) and first.shape == (16, 12)
+    est = policy.estimates(obs)
+    assert est["fault"].shape == (16, 12) and ((est["fault"] >= 0) & (est["fault"] <= 1)).all()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--variant", "dreamflx"], ["unknown variant", "dreamflex", "kim"]),
+    (["--set", "algorithm.ppo.learnin_rate=1e-3"], ["unknown config key", "learning_rate"]),
+    (["--num-envs", "0"], ["num_envs"]),
+    (["--experiment", "nosuch"], ["unknown experiment", "cpu", "paper"]),
+])
+def test_train_rejects_bad_input_in_one_line(capsys, argv, words):
+    assert cli.main(["train", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _gloo_worker(rank: int, world: int, port: int, folder: str) -> None:
+    os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world), MASTER_ADDR="127.0.0.1",
+                      MASTER_PORT=str(port))
+    torch.set_num_threads(1)
+    cfg = load_experiment("cpu", SMALL | {"log_dir": folder, "seed": 0})
+    cfg.task.seed = rank  # each rank its own envs
+    runner = make_runner(cfg, log_dir=folder if rank == 0 else None)
+    runner.learn(2)
+    torch.save(runner.alg.get_policy().state_dict(), os.path.join(folder, f"rank{rank}.pt"))
+    torch.distributed.destroy_process_group()
+
+
+def test_two_gloo_processes_end_with_identical_parameters(tmp_path):
+    world = 2
+    torch.multiprocessing.spawn(_gloo_worker, args=(world, _free_port(), str(tmp_path)), nprocs=world, join=True)
+    a, b = (torch.load(tmp_path / f"rank{r}.pt") for r in range(world))
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert any("estimator" in key for key in a)  # FEMNet's own optimizer was reduced too
