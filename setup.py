@@ -16,7 +16,10 @@ setup(
         "tensorboard>=2.14",
         "numpy>=1.26",
         "pyyaml>=6.0",
+        "matplotlib>=3.8",  # the evaluation figures
+        "onnx>=1.16",  # export: the ONNX file, checked with onnx's reference evaluator
+        "onnxscript>=0.2",  # torch's dynamo ONNX exporter needs it
     ],
-    extras_require={"test": ["pytest>=8.0"]},
+    extras_require={"test": ["pytest>=8.0", "onnxruntime>=1.17"]},  # onnxruntime runs the exported file
     entry_points={"console_scripts": ["legged-fault=legged_fault.cli:main"]},
 )

@@ -1,4 +1,4 @@
-"""Throughput benchmarks: our code side by side with raw MuJoCo on the same model and threads."""
+"""Benchmarks: simulator and task throughput side by side with raw MuJoCo, and the exported policy's latency."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import os
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -260,4 +261,75 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
         print(f"{variant}, {num_envs} envs: {result['iteration_s']:.2f} s per iteration = simulation "
               f"{result['simulation_s']:.2f} + inference {result['inference_s']:.2f} + update {result['update_s']:.2f}"
               f" ({result['env_steps_per_s']:,.0f} env steps/s)")
+    return result
+
+
+def _latencies_ms(step, steps: int, warmup: int = 50) -> list[float]:
+    for _ in range(warmup):
+        step()
+    times = []
+    for _ in range(steps):
+        start = time.perf_counter()
+        step()
+        times.append((time.perf_counter() - start) * 1e3)
+    return times
+
+
+def _jit_step(path: Path, history: np.ndarray):
+    from legged_fault.export import torchscript
+
+    with torchscript():
+        model = torch.jit.load(str(path))
+    x = torch.from_numpy(history)
+
+    def step() -> None:
+        with torch.no_grad():
+            model(x)
+
+    return step
+
+
+def _onnx_step(path: Path, history: np.ndarray):
+    try:
+        import onnxruntime
+    except ImportError:
+        raise ConfigError("onnxruntime is not installed (pip install onnxruntime): it runs the .onnx file") from None
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = options.inter_op_num_threads = 1
+    session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    return lambda: session.run(None, {"history": history})
+
+
+def bench_export(folder: str, steps: int = 1000, as_json: bool = False) -> dict:
+    """Per-step latency of the exported policy files in `folder` at batch 1 on one CPU thread."""
+    from legged_fault.export import FILES, METADATA
+
+    if steps < 1:
+        raise ConfigError(f"steps must be >= 1, got {steps}")
+    path = Path(folder)
+    found = {fmt: path / name for fmt, name in FILES.items() if (path / name).is_file()}
+    if not (path / METADATA).is_file() or not found:
+        raise ConfigError(f"{folder!r} holds no exported policy ({METADATA} and {' or '.join(FILES.values())}): "
+                          "write one with legged-fault export")
+    try:
+        size = json.loads((path / METADATA).read_text())["input"]["shape"][1]
+    except (ValueError, KeyError, IndexError, TypeError):
+        raise ConfigError(f"{path / METADATA} is not the metadata legged-fault export writes") from None
+    history = np.random.default_rng(0).standard_normal((1, size)).astype(np.float32)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the robot's computer runs the policy beside everything else
+    try:
+        result: dict = {"folder": folder, "batch": 1, "threads": 1, "steps": steps, "budget_ms": 20.0}
+        for fmt, file in found.items():
+            times = _latencies_ms((_jit_step if fmt == "jit" else _onnx_step)(file, history), steps)
+            result[fmt] = {"file": str(file), "median_ms": statistics.median(times),
+                           "p99_ms": float(np.percentile(times, 99))}
+    finally:
+        torch.set_num_threads(threads)
+    if as_json:
+        print(json.dumps(result))
+    else:
+        for fmt in found:
+            print(f"{fmt:5s} {result[fmt]['median_ms']:.3f} ms median, {result[fmt]['p99_ms']:.3f} ms p99 per step "
+                  f"(batch 1, 1 thread; the paper's 50 Hz budget: 20 ms)")
     return result

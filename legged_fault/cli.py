@@ -66,11 +66,53 @@ def _train(args: argparse.Namespace) -> None:
     train(cfg, resume=args.resume)
 
 
+def _bench_export(args: argparse.Namespace) -> None:
+    from legged_fault.benchmarks import bench_export
+
+    bench_export(args.folder, steps=args.steps, as_json=args.json)
+
+
+def _eval_ate(args: argparse.Namespace) -> None:
+    from legged_fault.evaluation.ate import evaluate_ate
+
+    evaluate_ate(args.checkpoint, num_envs=args.num_envs, terrain=args.terrain, command=args.command,
+                 seconds=args.seconds, scenarios=args.scenario, seed=args.seed, json_out=args.json,
+                 markdown_out=args.markdown, overrides=args.set)
+
+
+def _eval_transition(args: argparse.Namespace) -> None:
+    from legged_fault.evaluation.transition import evaluate_transition
+
+    evaluate_transition(args.checkpoint, args.out, json_out=args.json, fault=args.fault, onset=args.onset,
+                        seconds=args.seconds, command=args.command, seed=args.seed, overrides=args.set)
+
+
+def _plot_curves(args: argparse.Namespace) -> None:
+    from legged_fault.evaluation.curves import plot_curves
+
+    plot_curves(args.runs, args.out)
+
+
+def _play(args: argparse.Namespace) -> None:
+    from legged_fault.evaluation.play import play
+
+    play(args.checkpoint, rerun_out=args.rerun, viewer=args.viewer, num_envs=args.num_envs, seconds=args.seconds,
+         faults=args.fault, onset=args.fault_onset, command=args.command, terrain=args.terrain, seed=args.seed,
+         overrides=args.set)
+
+
+def _export(args: argparse.Namespace) -> None:
+    from legged_fault.export import export_policy
+
+    export_policy(args.checkpoint, args.format, args.out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="legged-fault", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    bench = sub.add_parser("bench", help="throughput benchmarks").add_subparsers(dest="what", required=True)
+    bench = sub.add_parser("bench", help="throughput and latency benchmarks")
+    bench = bench.add_subparsers(dest="what", required=True)
     for name, func, what, cfg in (("sim", _bench_sim, "the batched simulator", "SimCfg"),
                                   ("env", _bench_env, "the full task step", "TaskCfg")):
         b = bench.add_parser(name, help=f"{what} vs raw MuJoCo, side by side")
@@ -90,6 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--json", action="store_true", help="print one JSON object")
     bt.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
     bt.set_defaults(func=_bench_train)
+    be = bench.add_parser("export", help="per-step latency of an exported policy at batch 1 on one CPU thread")
+    be.add_argument("folder", help="a folder written by legged-fault export (policy.json and policy.onnx / .pt)")
+    be.add_argument("--steps", type=int, default=1000, help="timed steps per file")
+    be.add_argument("--json", action="store_true", help="print one JSON object")
+    be.set_defaults(func=_bench_export)
 
     tr = sub.add_parser("train", help="train a variant with PPO on rsl-rl (default: the CPU-sized DreamFLEX run)")
     tr.add_argument("--experiment", help="experiments/NAME.yaml or a path (default: cpu)")
@@ -127,6 +174,60 @@ def build_parser() -> argparse.ArgumentParser:
     ter.add_argument("--seed", type=int, default=0)
     ter.add_argument("--out", required=True)
     ter.set_defaults(func=_terrain)
+
+    fault_help = "JOINT:locked[:Q_CEN|:hold], JOINT:weakened[:K_TAU] or none"
+    ev = sub.add_parser("eval", help="measure a checkpoint as the paper does")
+    ev = ev.add_subparsers(dest="what", required=True)
+    ea = ev.add_parser("ate", help="paper Table III: tracking error, survival and fault estimation per scenario")
+    ea.add_argument("--checkpoint", required=True)
+    ea.add_argument("--num-envs", type=int, default=100)
+    ea.add_argument("--terrain", default="fractal", help="terrain preset (default fractal: 0.12 m everywhere)")
+    ea.add_argument("--command", default="1.0,0,0", help="vx,vy,yaw in m/s, m/s, rad/s (default 1.0,0,0)")
+    ea.add_argument("--seconds", type=float, default=10.0, help="simulated time per scenario (default 10)")
+    ea.add_argument("--scenario", action="append", metavar="SPEC",
+                    help=f"{fault_help}; repeat for several (default: none and each joint locked and weakened)")
+    ea.add_argument("--seed", type=int, default=0)
+    ea.add_argument("--json", metavar="FILE.json")
+    ea.add_argument("--markdown", metavar="FILE.md")
+    ea.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
+    ea.set_defaults(func=_eval_ate)
+    et = ev.add_parser("transition", help="paper Fig. 6: a joint fails in mid-walk")
+    et.add_argument("--checkpoint", required=True)
+    et.add_argument("--out", required=True, metavar="FIG.png")
+    et.add_argument("--json", metavar="FILE.json")
+    et.add_argument("--fault", default="FR_calf:locked", help=f"{fault_help} (default FR_calf:locked)")
+    et.add_argument("--onset", type=float, default=3.0, help="seconds until the fault (default 3)")
+    et.add_argument("--seconds", type=float, default=8.0, help="simulated time (default 8)")
+    et.add_argument("--command", default="0.7,0,0", help="vx,vy,yaw (default 0.7,0,0)")
+    et.add_argument("--seed", type=int, default=0)
+    et.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
+    et.set_defaults(func=_eval_transition)
+
+    plot = sub.add_parser("plot", help="figures from training runs").add_subparsers(dest="what", required=True)
+    pc = plot.add_parser("curves", help="paper Fig. 5: learning curves of several runs in one figure")
+    pc.add_argument("runs", nargs="+", metavar="RUN_DIR", help="legged-fault train run folders")
+    pc.add_argument("--out", required=True, metavar="FIG.png")
+    pc.set_defaults(func=_plot_curves)
+
+    pl = sub.add_parser("play", help="watch a checkpoint: a rerun recording (--rerun) or MuJoCo's viewer (--viewer)")
+    pl.add_argument("--checkpoint", required=True)
+    pl.add_argument("--rerun", metavar="OUT.rrd", help="write a recording to open with `rerun OUT.rrd`")
+    pl.add_argument("--viewer", action="store_true", help="MuJoCo's interactive viewer (needs a display)")
+    pl.add_argument("--num-envs", type=int, default=1)
+    pl.add_argument("--seconds", type=float, default=10.0, help="simulated time of a recording (default 10)")
+    pl.add_argument("--fault", action="append", default=[], metavar="SPEC", help=f"{fault_help}; repeatable")
+    pl.add_argument("--fault-onset", type=float, default=0.0, metavar="SECONDS")
+    pl.add_argument("--command", default="1.0,0,0", help="vx,vy,yaw (default 1.0,0,0)")
+    pl.add_argument("--terrain", default="flat", help="terrain preset (default flat)")
+    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
+    pl.set_defaults(func=_play)
+
+    ex = sub.add_parser("export", help="one deployable file (ONNX or TorchScript) and its metadata contract")
+    ex.add_argument("--checkpoint", required=True)
+    ex.add_argument("--format", required=True, choices=("onnx", "jit"))
+    ex.add_argument("--out", required=True, metavar="DIR")
+    ex.set_defaults(func=_export)
     return parser
 
 

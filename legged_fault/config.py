@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Any
 
 
@@ -19,6 +20,16 @@ def check_range(name: str, lo_hi: tuple[float, float]) -> None:
 def check_positive(name: str, value: float) -> None:
     if not value > 0:
         raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def check_out_path(name: str, out: str, suffixes: tuple[str, ...]) -> Path:
+    """An output file named by option `name`: one of `suffixes`, in a folder that exists."""
+    path = Path(out)
+    if path.suffix.lower() not in suffixes:
+        raise ConfigError(f"{name} {out!r} must end in {' or '.join(suffixes)}")
+    if not path.parent.resolve().is_dir():
+        raise ConfigError(f"{name} {out!r}: folder {str(path.parent)!r} does not exist")
+    return path
 
 
 def field_names(cfg: Any) -> list[str]:

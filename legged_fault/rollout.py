@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from legged_fault.config import ConfigError, apply_overrides, check_positive
+from legged_fault.config import ConfigError, apply_overrides, check_out_path, check_positive
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
@@ -47,12 +47,7 @@ def joint_ranges(robot: RobotCfg) -> torch.Tensor:
 
 
 def check_out(out: str) -> Path:
-    path = Path(out)
-    if path.suffix.lower() != ".npz":
-        raise ConfigError(f"--out {out!r} must end in .npz")
-    if not path.parent.resolve().is_dir():
-        raise ConfigError(f"--out {out!r}: folder {str(path.parent)!r} does not exist")
-    return path
+    return check_out_path("--out", out, (".npz",))
 
 
 def check_policy(policy: str) -> None:

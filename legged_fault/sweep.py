@@ -11,7 +11,6 @@ each final metric as mean and 95% interval over seeds; a final metric is the mea
 from __future__ import annotations
 
 import json
-import math
 import statistics
 import sys
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from legged_fault.config import ConfigError
+from legged_fault.evaluation.metrics import mean_ci95
 from legged_fault.runners.variants import check_variant
 from legged_fault.tb_logs import read_scalars
 from legged_fault.train import checkpoints, experiment_path, load_experiment, train
@@ -31,19 +31,6 @@ METRICS = {
     "fault_f1": "Estimator/fault_f1",
     "estimator_lin_vel_error": "Estimator/lin_vel_error",
 }
-# Student t quantiles t_{0.975, df}, for the interval over a few seeds
-T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-        15: 2.131, 20: 2.086, 30: 2.042}
-
-
-def mean_ci95(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95% interval (nan for a single value)."""
-    mean = statistics.fmean(values)
-    if len(values) < 2:
-        return mean, math.nan
-    df = len(values) - 1
-    t = T975.get(df) or next((T975[k] for k in sorted(T975) if k >= df), 1.96)
-    return mean, t * statistics.stdev(values) / math.sqrt(len(values))
 
 
 def final_metrics(run_dir: Path, tail: float = 0.1) -> dict[str, float]:

@@ -94,7 +94,7 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     device = f"cuda:{local_rank}" if cfg.device.startswith("cuda") and world > 1 else cfg.device
     log_dir = Path(cfg.log_dir)
     phase_dirs = {p: str(log_dir / "teacher") if p == "teacher" else str(log_dir) for p in phases(cfg.variant)}
-    if rank == 0 and not resume and any(checkpoints(d) for d in phase_dirs.values()):
+    if not resume and any(checkpoints(d) for d in phase_dirs.values()):
         raise ConfigError(f"{log_dir} already holds checkpoints: pass --resume to continue, or another --log-dir")
     if resume and not any(checkpoints(d) for d in phase_dirs.values()):
         raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir}")

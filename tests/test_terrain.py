@@ -253,6 +253,21 @@ def test_mesh_matches_the_heightfield(mixed):
     assert (mesh.faces.max(1) - mesh.faces.min(1) == cols + 1).all()
 
 
+def test_mesh_of_a_region_and_with_a_stride(mixed):
+    """Viewers get only the part around the robots, and coarser: the samples kept are the grid's own."""
+    x0, y0 = mixed.origin + 40 * mixed.horizontal_scale
+    region = (x0, y0, x0 + 1.0, y0 + 0.5)
+    mesh = mixed.to_trimesh(region)
+    assert len(mesh.vertices) == 21 * 11 and len(mesh.faces) == 2 * 20 * 10
+    np.testing.assert_allclose(mesh.bounds[:, :2], [[x0, y0], [x0 + 1.0, y0 + 0.5]], atol=1e-9)
+    np.testing.assert_allclose(mesh.vertices[:, 2], mixed.heights[40:51, 40:61].ravel())
+    coarse = mixed.to_trimesh(region, stride=5)
+    assert len(coarse.vertices) == 5 * 3
+    np.testing.assert_allclose(coarse.vertices[:, 2], mixed.heights[40:51:5, 40:61:5].ravel())
+    flat = Terrain(TerrainCfg(preset="flat", num_levels=2, num_columns=3)).to_trimesh((-100.0, 1.0, 2.0, 3.0))
+    np.testing.assert_allclose(flat.bounds[:, :2], [[-5.0, 1.0], [2.0, 3.0]])  # clipped to the grid
+
+
 def test_npz_export_layout(mixed, tmp_path):
     out = tmp_path / "terrain.npz"
     mixed.export(str(out))

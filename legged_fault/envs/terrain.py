@@ -237,22 +237,34 @@ class Terrain:
 
     # ---------------------------------------------------------------- export
 
-    def to_trimesh(self) -> trimesh.Trimesh:
+    def to_trimesh(self, region: tuple[float, float, float, float] | None = None, stride: int = 1) -> trimesh.Trimesh:
         """The surface as a triangle mesh, split per cell as MuJoCo splits it (a 2-triangle rectangle
-        over the grid and border for the flat preset)."""
-        if self.is_flat:
+        over the grid and border for the flat preset). `region` (x0, y0, x1, y1), world metres, keeps
+        only that part of the grid, and `stride` > 1 every stride-th sample: a smaller mesh for viewers
+        (with a stride it no longer matches MuJoCo's triangles exactly)."""
+        if self.is_flat:  # the plane under the grid and its border
             n, b = self.cfg.tile_cells, self.cfg.border_cells
             extent = (np.array([self.num_columns, self.num_levels]) * n + 2 * b) * self.horizontal_scale
             x0, y0 = self.origin
             x1, y1 = self.origin + extent
+            if region is not None:
+                x0, y0, x1, y1 = max(x0, region[0]), max(y0, region[1]), min(x1, region[2]), min(y1, region[3])
             vertices = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=float)
             return trimesh.Trimesh(vertices, np.array([[0, 1, 2], [0, 2, 3]]), process=False)
         rows, cols = self.heights.shape
-        x = self.origin[0] + np.arange(cols) * self.horizontal_scale
-        y = self.origin[1] + np.arange(rows) * self.horizontal_scale
+        r_idx, c_idx = np.arange(rows), np.arange(cols)
+        if region is not None:
+            lo = np.floor((np.asarray(region[:2]) - self.origin) / self.horizontal_scale).astype(int)
+            hi = np.ceil((np.asarray(region[2:]) - self.origin) / self.horizontal_scale).astype(int)
+            c_idx = np.arange(np.clip(lo[0], 0, cols - 2), np.clip(hi[0], 1, cols - 1) + 1)
+            r_idx = np.arange(np.clip(lo[1], 0, rows - 2), np.clip(hi[1], 1, rows - 1) + 1)
+        r_idx, c_idx = r_idx[::stride], c_idx[::stride]
+        heights = self.heights[np.ix_(r_idx, c_idx)]
+        x = self.origin[0] + c_idx * self.horizontal_scale
+        y = self.origin[1] + r_idx * self.horizontal_scale
         gx, gy = np.meshgrid(x, y)
-        vertices = np.stack([gx.ravel(), gy.ravel(), self.heights.ravel()], axis=1)
-        index = np.arange(rows * cols).reshape(rows, cols)
+        vertices = np.stack([gx.ravel(), gy.ravel(), heights.ravel()], axis=1)
+        index = np.arange(heights.size).reshape(heights.shape)
         a, b, c, d = index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]  # (r,c) (r,c+1) (r+1,c+1) (r+1,c)
         faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
         return trimesh.Trimesh(vertices, faces, process=False)  # counter-clockwise from above: normals up

@@ -17,21 +17,11 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
 from tensordict import TensorDict
 
+from legged_fault.evaluation.metrics import fault_metrics
 from legged_fault.modules.actors import EstimatorActor
 from legged_fault.modules.femnet import Targets
 
 NEXT_OBS = "next_policy"
-
-
-def fault_metrics(prob: torch.Tensor, truth: torch.Tensor) -> dict[str, torch.Tensor]:
-    """F1 of the failed-joint class over all entries, and the rate of envs with all 12 bits right."""
-    pred = prob > 0.5
-    true = truth > 0.5
-    tp = (pred & true).sum()
-    f1 = 2 * tp / (pred.sum() + true.sum()).clamp(min=1)
-    # no fault anywhere and none predicted is a perfect score, not 0/0
-    f1 = torch.where(pred.sum() + true.sum() == 0, torch.ones_like(f1), f1.float())
-    return {"fault_f1": f1, "fault_exact": (pred == true).all(-1).float().mean()}
 
 
 class EstimatorPPO(PPO):

@@ -40,10 +40,17 @@ class LoadedPolicy:
         return out
 
 
-def load_policy(path: str, env, device: str = "cpu") -> LoadedPolicy:
+def read_policy_checkpoint(path: str, device: str = "cpu") -> dict:
+    """A checkpoint of `legged-fault train`, read and checked (a bad file is one ConfigError line)."""
     ckpt = read_checkpoint(path, device)
-    if "variant" not in ckpt or "train_cfg" not in ckpt:
+    if not isinstance(ckpt, dict) or not {"variant", "train_cfg", "obs_layout"} <= ckpt.keys():
         raise ConfigError(f"checkpoint {path!r} was not written by legged-fault train")
+    return ckpt
+
+
+def load_policy(path: str, env, device: str = "cpu", ckpt: dict | None = None) -> LoadedPolicy:
+    """The checkpoint's policy for `env`; `ckpt`: the checkpoint already read from `path`."""
+    ckpt = read_policy_checkpoint(path, device) if ckpt is None else ckpt
     obs = env.get_observations()
     layout = obs_layout(obs)
     if ckpt["obs_layout"] != layout:

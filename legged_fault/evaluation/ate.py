@@ -1,0 +1,143 @@
+"""`legged-fault eval ate`: the protocol of paper Table III, absolute tracking error per fault scenario.
+
+By default: 100 envs on the `fractal` terrain (0.12 m everywhere), commanded 1.0 m/s forward for
+10 s, all in one scenario at a time: no fault, then a locked joint (q_cen = default angle) and a
+weakened motor (k_tau = 0) on each of the 12 joints. Pushes are off, observation noise is on. Each
+scenario runs in a fresh env built from the same seed, so every scenario starts from the same
+spawn spots (tiles of random rows and the columns in turn, spawn noise, random heading) and
+physical variation (training's randomisation).
+
+Per scenario, over envs (mean and 95% interval): the ATE (metrics.absolute_tracking_error), the
+survival rate, and over the last 90% of the run (the last 9 s of 10) while the env is up: fault-vector
+F1, exact-match rate and false-positive rate of the estimate (variants that estimate f_t).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+import torch
+
+from legged_fault.config import check_out_path
+from legged_fault.envs.commands import parse_command
+from legged_fault.envs.faults import FaultScenario
+from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES, LEGS
+from legged_fault.envs.terrain import _write_atomic  # the one atomic writer of the project
+from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, false_positive_rate, fault_metrics,
+                                             mean_ci95, survival_rate)
+from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
+from legged_fault.runners.policy_io import read_policy_checkpoint
+
+DEFAULT_SCENARIOS = ("none", *(f"{j}:locked" for j in JOINT_NAMES), *(f"{j}:weakened" for j in JOINT_NAMES))
+SETTLE_FRACTION = 0.1  # the fault metrics skip the run's first tenth (1 s of 10): the estimator's start-up
+FAULT_SCORES = ("fault_f1", "fault_exact", "false_positive_rate")
+
+
+def _summary(values: torch.Tensor) -> tuple[float | None, float | None]:
+    """Mean and 95% half-width over the envs where the value is defined."""
+    finite = values[values.isfinite()].tolist()
+    if not finite:
+        return None, None
+    mean, half = mean_ci95(finite)
+    return finite_or_none(mean), finite_or_none(half)
+
+
+def scenario_result(name: str, faults: FaultScenario, arrays: dict[str, np.ndarray]) -> dict:
+    """The metrics of one scenario's rollout arrays (legged_fault.rollout)."""
+    trace = {key: torch.from_numpy(value) for key, value in arrays.items()}
+    done = trace["done"]
+    fault = faults.faults[0] if faults.faults else None
+    result = {"name": name, "joint": JOINT_NAMES[fault.joint] if fault else None,
+              "kind": fault.kind if fault else "none", "num_envs": int(done.shape[1])}
+    result["ate"], result["ate_ci95"] = _summary(absolute_tracking_error(trace["base_lin_vel"], trace["command"], done))
+    result["survival"] = survival_rate(done)
+    scores: dict[str, torch.Tensor] = {}
+    if "fault_estimate" in trace:
+        settle = SETTLE_FRACTION * float(trace["time"][-1])
+        window = ((trace["time"] > settle)[:, None] & alive(done)).T  # (N, T): after start-up, while up
+        prob, truth = trace["fault_estimate"].transpose(0, 1), trace["fault"].transpose(0, 1)  # (N, T, 12)
+        scores = fault_metrics(prob, truth, window) | {"false_positive_rate": false_positive_rate(prob, truth, window)}
+        if fault is None:
+            del scores["fault_f1"]  # undefined without a failed joint: exact match and false positives say it
+    for key in FAULT_SCORES:
+        result[key], result[f"{key}_ci95"] = _summary(scores[key]) if key in scores else (None, None)
+    return result
+
+
+def _cell(mean: float | None, half: float | None = None, digits: int = 3) -> str:
+    if mean is None:
+        return "-"
+    return f"{mean:.{digits}f}" + ("" if half is None else f" +- {half:.{digits}f}")
+
+
+def paper_table(report: dict) -> list[str]:
+    """Table III's layout: locked / weakened x front / rear x hip / thigh / calf, left and right averaged."""
+    by_key = {(r["joint"], r["kind"]): r["ate"] for r in report["scenarios"] if r["joint"]}
+    header, row = ["ATE (m/s)"], [report["variant"]]
+    for kind in ("locked", "weakened"):
+        for end, legs in (("front", LEGS[:2]), ("rear", LEGS[2:])):
+            for part in JOINT_KINDS:
+                values = [by_key.get((f"{leg}_{part}", kind)) for leg in legs]
+                header.append(f"{kind} {end} {part}")
+                row.append(_cell(statistics.fmean(values)) if None not in values else "-")
+    header.append("mean")
+    row.append(_cell(report["mean_ate"]))
+    return ["| " + " | ".join(header) + " |", "|---" * len(header) + "|", "| " + " | ".join(row) + " |"]
+
+
+def scenario_table(results: list[dict]) -> list[str]:
+    lines = ["| scenario | ATE (m/s) | survival | fault F1 | exact match | false positives |", "|---" * 6 + "|"]
+    for r in results:
+        cells = [_cell(r["ate"], r["ate_ci95"]), _cell(r["survival"], digits=2)]
+        cells += [_cell(r[key], r[f"{key}_ci95"]) for key in FAULT_SCORES]
+        lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def markdown(report: dict) -> str:
+    p = report["protocol"]
+    title = (f"ATE of {report['checkpoint']} ({report['variant']}, iteration {report['iteration']}): "
+             f"{p['num_envs']} envs, terrain {p['terrain']}, command {p['command']}, {p['seconds']} s; "
+             "mean +- 95% interval over envs")
+    lines = [title, "", *paper_table(report), "", *scenario_table(report["scenarios"])]
+    return "\n".join(lines) + "\n"
+
+
+def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal", command: str = "1.0,0,0",
+                 seconds: float = 10.0, scenarios: list[str] | None = None, seed: int = 0,
+                 json_out: str | None = None, markdown_out: str | None = None,
+                 overrides: list[str] | None = None) -> dict:
+    """Check every input, run each scenario, print the tables and write the files atomically."""
+    json_path = check_out_path("--json", json_out, (".json",)) if json_out else None
+    md_path = check_out_path("--markdown", markdown_out, (".md",)) if markdown_out else None
+    ckpt = read_policy_checkpoint(checkpoint)
+    velocity = parse_command(command)
+    cfg = eval_task(ckpt, num_envs, terrain, seconds, seed, overrides)
+    # start on every row of tiles, not only the first: fewer robots walk off the grid onto its flat border
+    cfg.max_init_level = cfg.terrain.num_levels - 1
+    names = list(scenarios or DEFAULT_SCENARIOS)
+    parsed = [scenario([name], 0.0, cfg) for name in names]
+    results = []
+    for i, (name, faults) in enumerate(zip(names, parsed)):
+        started = time.perf_counter()
+        _, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, faults, velocity, seconds)
+        results.append(scenario_result(name, faults, arrays))
+        print(f"eval ate: {i + 1}/{len(names)} {name}: ATE {_cell(results[-1]['ate'])} m/s, survival "
+              f"{results[-1]['survival']:.2f} ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+    fault_ates = [r["ate"] for r in results if r["joint"] and r["ate"] is not None]
+    report = {"checkpoint": checkpoint, "variant": ckpt["variant"], "iteration": ckpt["iter"],
+              "mean_ate": statistics.fmean(fault_ates) if fault_ates else None,  # over the fault scenarios
+              "protocol": {"num_envs": num_envs, "terrain": terrain, "command": list(velocity), "seconds": seconds,
+                           "seed": seed, "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
+              "scenarios": results}
+    text = markdown(report)
+    print(text, end="")
+    if json_path:
+        _write_atomic(json_path, lambda f: f.write(json.dumps(report, indent=2).encode()))
+    if md_path:
+        _write_atomic(md_path, lambda f: f.write(text.encode()))
+    return report

@@ -1,0 +1,152 @@
+"""The evaluation commands on a tiny checkpoint: ATE tables, the transition figure, learning curves,
+the rerun recording, and bad input."""
+
+import json
+import math
+import struct
+
+import numpy as np
+import pytest
+import rerun as rr
+from torch.utils.tensorboard import SummaryWriter
+
+from legged_fault import cli
+from legged_fault.evaluation.ate import DEFAULT_SCENARIOS
+from legged_fault.evaluation.transition import transition_metrics, until_fall
+
+ONE_THREAD = ["--set", "sim.threads=1"]
+# the fractal preset cut down to one row of tiles: the real heightfield, a fraction of the build time
+SMALL_FRACTAL = ["--terrain", "fractal", "--set", "terrain.num_levels=1", "--set", "terrain.num_columns=2",
+                 "--set", "terrain.border=1"]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def png_size(path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE and data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_ate_reports_all_25_scenarios(tmp_path, tiny_checkpoint, capsys):
+    out, md = tmp_path / "ate.json", tmp_path / "ate.md"
+    argv = ["eval", "ate", "--checkpoint", str(tiny_checkpoint), "--num-envs", "4", "--seconds", "0.2",
+            "--json", str(out), "--markdown", str(md), *ONE_THREAD, *SMALL_FRACTAL]
+    assert cli.main(argv) == 0
+    report = json.loads(out.read_text())
+    assert report["variant"] == "dreamflex" and report["checkpoint"] == str(tiny_checkpoint)
+    assert [s["name"] for s in report["scenarios"]] == list(DEFAULT_SCENARIOS)
+    assert math.isfinite(report["mean_ate"])
+    for s in report["scenarios"]:
+        assert {"name", "joint", "kind", "ate", "ate_ci95", "survival", "fault_f1", "fault_exact"} <= s.keys()
+        assert s["ate"] >= 0 and math.isfinite(s["ate_ci95"]) and 0 <= s["survival"] <= 1
+        assert math.isfinite(s["fault_exact"]) and math.isfinite(s["false_positive_rate"])
+        if s["kind"] == "none":
+            assert s["joint"] is None and s["fault_f1"] is None  # no failed joint: F1 is undefined
+        else:
+            assert s["name"] == f"{s['joint']}:{s['kind']}" and 0 <= s["fault_f1"] <= 1
+    table = md.read_text()
+    assert table == capsys.readouterr().out.strip() + "\n"
+    assert "locked front calf" in table and "weakened rear hip" in table
+    assert sum(line.startswith("| FR_calf:") for line in table.splitlines()) == 2
+
+
+def test_transition_writes_a_figure_and_its_numbers(tmp_path, tiny_checkpoint):
+    fig, out = tmp_path / "transition.png", tmp_path / "transition.json"
+    argv = ["eval", "transition", "--checkpoint", str(tiny_checkpoint), "--out", str(fig), "--json", str(out),
+            "--seconds", "2.0", "--onset", "1.4", *ONE_THREAD]
+    assert cli.main(argv) == 0
+    width, height = png_size(fig)
+    assert width > 600 and height > 600
+    result = json.loads(out.read_text())
+    assert result["fault"] == "FR_calf:locked" and result["onset"] == 1.4
+    assert result["detection_latency"] is None or 0 <= result["detection_latency"] <= 0.6
+    for key in ("tracking_error_before", "tracking_error_after", "lin_vel_estimate_error_after"):
+        assert result[key] is None or math.isfinite(result[key])
+
+
+def test_transition_numbers_on_a_synthetic_run_that_falls():
+    steps, fr_calf = 250, 5  # 5 s at 50 Hz, the fault at 2 s, detected at 2.5 s, a fall at 4 s
+    time = np.arange(1, steps + 1) * 0.02
+    arrays = {"time": time, "done": np.zeros((steps, 1), bool), "command": np.tile([0.7, 0.0, 0.0], (steps, 1, 1)),
+              "base_lin_vel": np.tile([0.6, 0.0, 0.0], (steps, 1, 1)), "fault_estimate": np.zeros((steps, 1, 12))}
+    arrays["base_lin_vel"][time > 2.0 - 1e-9, 0, 0] = 0.4  # slower once the joint has failed
+    arrays["fault_estimate"][time > 2.5 - 1e-9, 0, fr_calf] = 0.9
+    arrays["done"][199, 0] = True  # falls in the step ending at 4.0 s; what follows is a respawn
+    arrays["base_lin_vel"][199:] = 5.0
+    kept, fell_at = until_fall(arrays)
+    assert fell_at == pytest.approx(4.0) and len(kept["time"]) == 199
+    result = transition_metrics(kept, fr_calf, 2.0)
+    assert result["detection_latency"] == pytest.approx(0.5)
+    assert result["tracking_error_before"] == pytest.approx(0.1)  # from 1 s (the start-up) to the onset
+    assert result["tracking_error_after"] == pytest.approx(0.3)  # the respawn's speed never counts
+
+
+def test_learning_curves_of_several_runs(tmp_path, tiny_checkpoint):
+    other = tmp_path / "other_run"  # a second run, written as rsl-rl writes its scalars
+    with SummaryWriter(str(other)) as writer:
+        for it in range(5):
+            writer.add_scalar("Episode_Reward/track_lin_vel", 0.1 * it, it)
+            writer.add_scalar("Curriculum/terrain_level", 0.5 * it, it)
+            writer.add_scalar("Train/mean_reward", it, it)
+    fig = tmp_path / "curves.png"
+    assert cli.main(["plot", "curves", str(tiny_checkpoint.parent), str(other), "--out", str(fig)]) == 0
+    width, height = png_size(fig)
+    assert width > height > 300
+
+
+def test_play_records_an_rrd_that_rerun_reads(tmp_path, tiny_checkpoint):
+    path = tmp_path / "play.rrd"
+    argv = ["play", "--checkpoint", str(tiny_checkpoint), "--rerun", str(path), "--num-envs", "2", "--seconds", "0.5",
+            "--fault", "FR_calf:locked", *ONE_THREAD, *SMALL_FRACTAL]
+    assert cli.main(argv) == 0
+    assert path.stat().st_size < 2_000_000
+    chunks = list(rr.chunk.RrdReader(path).stream())
+    entities = {c.entity_path for c in chunks}
+    bodies = ["trunk"] + [f"{leg}_{part}" for leg in ("FL", "FR", "RL", "RR") for part in ("hip", "thigh", "calf")]
+    for robot in ("robot_0", "robot_1"):
+        assert {f"/world/{robot}/{body}" for body in bodies} <= entities
+        assert {f"/plots/{robot}/{name}" for name in ("velocity", "foot_contact_force", "fault/true",
+                                                      "fault/estimate")} <= entities
+    assert "/world/terrain" in entities
+    assert any(e.startswith("/world/robot_0/FR_calf/geom_") for e in entities)  # the shapes drawn
+    poses = [c for c in chunks if c.entity_path == "/world/robot_1/RR_calf" and not c.is_static]
+    assert sum(c.num_rows for c in poses) == 25 and {"step", "sim_time"} <= set(poses[0].timeline_names)
+
+
+@pytest.fixture
+def corrupt_checkpoint(tmp_path):
+    path = tmp_path / "corrupt.pt"
+    path.write_bytes(b"not a checkpoint at all")
+    return path
+
+
+@pytest.mark.parametrize("command, argv, words", [
+    (["eval", "ate"], ["--checkpoint", "{missing}"], ["does not exist"]),
+    (["eval", "ate"], ["--checkpoint", "{corrupt}"], ["cannot load checkpoint", "corrupt.pt"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--set", "observations.history_length=6", "--num-envs", "2",
+                       "--terrain", "flat", *ONE_THREAD], ["expects observation groups", "history"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--scenario", "FR_kalf:locked"], ["unknown joint", "FR_calf"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--scenario", "FR_calf:frozen"], ["unknown fault kind", "weakened"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--json", "{tmp}/x.txt"], ["--json", ".json"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--terrain", "moon"], ["moon", "fractal"]),
+    (["eval", "transition"], ["--checkpoint", "{corrupt}", "--out", "{tmp}/t.png"], ["cannot load checkpoint"]),
+    (["eval", "transition"], ["--checkpoint", "{ckpt}", "--out", "{tmp}/t.png", "--fault", "none"],
+     ["needs a joint fault"]),
+    (["eval", "transition"], ["--checkpoint", "{ckpt}", "--out", "{tmp}/t.png", "--onset", "9"],
+     ["--onset", "--seconds"]),
+    (["play"], ["--checkpoint", "{ckpt}"], ["--rerun", "--viewer"]),
+    (["play"], ["--checkpoint", "{missing}", "--rerun", "{tmp}/p.rrd"], ["does not exist"]),
+    (["play"], ["--checkpoint", "{ckpt}", "--viewer"], ["needs a display"]),
+    (["plot", "curves"], ["{tmp}", "--out", "{tmp}/c.png"], ["no tensorboard event files"]),
+])
+def test_bad_input_is_one_line_and_exit_code_2(tmp_path, tiny_checkpoint, corrupt_checkpoint, capsys, monkeypatch,
+                                              command, argv, words):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    names = {"missing": tmp_path / "nowhere.pt", "corrupt": corrupt_checkpoint, "ckpt": tiny_checkpoint}
+    filled = [a.format(tmp=tmp_path, **names) for a in argv]
+    assert cli.main([*command, *filled]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("legged-fault: error: "), err
+    for word in words:
+        assert word in err, (word, err)
