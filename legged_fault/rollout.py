@@ -125,7 +125,8 @@ def rollout(policy: str, faults: list[str], onset: float, command: str, seconds:
     check_positive("--num-envs", num_envs)
     check_policy(policy)
     velocity = parse_command(command)
-    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0)
+    # done envs are reset by run(), after their row is recorded
+    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0, auto_reset=False)
     cfg.sim.num_envs = num_envs
     apply_overrides(cfg, overrides or [])
     scenario = parse_scenario(faults or ["none"], onset, joint_ranges(cfg.sim.robot))

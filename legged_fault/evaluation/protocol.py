@@ -28,7 +28,7 @@ def eval_task(ckpt: dict, num_envs: int, terrain: str, seconds: float, seed: int
     faults), observation noise kept, episodes longer than the run so only falls end one."""
     check_positive("--num-envs", num_envs)
     check_positive("--seconds", seconds)
-    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0)
+    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0, auto_reset=False)
     cfg.sim.num_envs = num_envs
     cfg.pushes.enabled = False
     cfg.observations.history_length = history_frames(ckpt)
