@@ -28,7 +28,7 @@ from tensordict import TensorDict
 from legged_fault.config import ConfigError, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES
-from legged_fault.envs.terrain import _write_atomic  # the one atomic writer of the project
+from legged_fault.atomic_io import write_atomic
 from legged_fault.modules.actors import EstimatorActor
 from legged_fault.modules.femnet import OBS_DIM
 from legged_fault.runners.policy_io import LoadedPolicy, read_policy_checkpoint
@@ -222,9 +222,9 @@ def export_policy(checkpoint: str, fmt: str, out: str) -> dict[str, Path]:
     error = check_export(data, fmt, policy, module)
     folder.mkdir(exist_ok=True)
     paths = {fmt: folder / FILES[fmt], "metadata": folder / METADATA}
-    _write_atomic(paths[fmt], lambda f: f.write(data))
+    write_atomic(paths[fmt], lambda f: f.write(data))
     contract = json.dumps(metadata(checkpoint, ckpt, module, error), indent=2)
-    _write_atomic(paths["metadata"], lambda f: f.write(contract.encode()))
+    write_atomic(paths["metadata"], lambda f: f.write(contract.encode()))
     print(f"export: {ckpt['variant']} -> {paths[fmt]} ({len(data) / 1e3:.0f} kB; outputs "
           f"{', '.join(module.output_names)}; max abs diff from torch {error:.1e}) and {paths['metadata']}")
     return paths

@@ -22,7 +22,8 @@ from legged_fault.envs.faults import FaultScenario, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from legged_fault.envs.robot import RobotCfg
 from legged_fault.envs.scene import load_robot_spec
-from legged_fault.envs.terrain import TerrainCfg, _write_atomic  # the one atomic writer of the project
+from legged_fault.atomic_io import write_atomic
+from legged_fault.envs.terrain import TerrainCfg
 
 SCRIPTED = ("zero", "random")
 PROGRESS_EVERY = 5.0  # s of wall time between progress lines
@@ -133,6 +134,6 @@ def rollout(policy: str, faults: list[str], onset: float, command: str, seconds:
     env = build_env(cfg, scenario, velocity)
     steps = max(1, int(round(seconds / env.dt)))
     arrays = run(env, make_policy(policy, env, seed), steps)
-    _write_atomic(path, lambda f: np.savez(f, **arrays))
+    write_atomic(path, lambda f: np.savez(f, **arrays))
     print(f"rollout: {steps} steps x {num_envs} envs, {int(arrays['done'].sum())} resets -> {path}")
     return arrays

@@ -8,17 +8,15 @@ grid, and the tile grid starts at world (0, 0). See terrain_kinds.py for the geo
 
 from __future__ import annotations
 
-import os
-import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Callable
 
 import mujoco
 import numpy as np
 import torch
 import trimesh
 
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, check_positive
 from legged_fault.envs.terrain_kinds import DIRECTIONAL, KINDS, KindParams, cells, check_kind, make_tile
 
@@ -276,10 +274,10 @@ class Terrain:
             arrays = dict(heights=self.heights, horizontal_scale=np.float64(self.horizontal_scale),
                           tile_size=np.float64(self.tile_size), origin=self.origin, tile_kind=self.tile_kind,
                           tile_level=self.tile_level, tile_center=self.tile_center)
-            _write_atomic(path, lambda f: np.savez(f, **arrays))
+            write_atomic(path, lambda f: np.savez(f, **arrays))
         else:
             data = self.to_trimesh().export(file_type=path.suffix.lower()[1:])
-            _write_atomic(path, lambda f: f.write(data.encode() if isinstance(data, str) else data))
+            write_atomic(path, lambda f: f.write(data.encode() if isinstance(data, str) else data))
 
 
 def check_level(level: int, num_levels: int) -> None:
@@ -294,20 +292,6 @@ def _check_out(out: str) -> Path:
     if not path.parent.resolve().is_dir():
         raise ConfigError(f"terrain output {out!r}: folder {str(path.parent)!r} does not exist")
     return path
-
-
-def _write_atomic(path: Path, write: Callable[[BinaryIO], object]) -> None:
-    """Write through a temporary file in the same folder, then rename: readers never see half a file."""
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
-    # os.open with mode 0o666 honours the umask (mkstemp would leave the result private, 0o600).
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def export_terrain(preset: str, seed: int, out: str) -> None:

@@ -26,7 +26,7 @@ from legged_fault.config import check_out_path
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES, LEGS
-from legged_fault.envs.terrain import _write_atomic  # the one atomic writer of the project
+from legged_fault.atomic_io import write_atomic
 from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, false_positive_rate, fault_metrics,
                                              mean_ci95, survival_rate)
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
@@ -137,7 +137,7 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     text = markdown(report)
     print(text, end="")
     if json_path:
-        _write_atomic(json_path, lambda f: f.write(json.dumps(report, indent=2).encode()))
+        write_atomic(json_path, lambda f: f.write(json.dumps(report, indent=2).encode()))
     if md_path:
-        _write_atomic(md_path, lambda f: f.write(text.encode()))
+        write_atomic(md_path, lambda f: f.write(text.encode()))
     return report

@@ -8,7 +8,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from legged_fault.config import ConfigError, check_out_path
-from legged_fault.envs.terrain import _write_atomic  # the one atomic writer of the project
+from legged_fault.atomic_io import write_atomic
 from legged_fault.sweep import METRICS
 from legged_fault.tb_logs import read_scalars
 
@@ -38,6 +38,6 @@ def plot_curves(run_dirs: list[str], out: str) -> Path:
         if not any(tag in scalars for tag in tags):
             raise ConfigError(f"run {run!r} logged none of {', '.join(tags)}")
     figure = curves_figure(runs)
-    _write_atomic(path, lambda f: figure.savefig(f, format="png", dpi=120))
+    write_atomic(path, lambda f: figure.savefig(f, format="png", dpi=120))
     print(f"plot curves: {len(runs)} runs -> {path}")
     return path

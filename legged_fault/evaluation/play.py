@@ -28,7 +28,8 @@ from legged_fault.envs.faults import FaultScenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv
 from legged_fault.envs.robot import JOINT_NAMES, LEGS
 from legged_fault.envs.scene import load_robot_spec
-from legged_fault.envs.terrain import Terrain, _write_atomic  # the one atomic writer of the project
+from legged_fault.atomic_io import write_atomic
+from legged_fault.envs.terrain import Terrain
 from legged_fault.evaluation.protocol import eval_task, rollout_checkpoint, scenario
 from legged_fault.rollout import build_env
 from legged_fault.runners.policy_io import load_policy, read_policy_checkpoint
@@ -192,5 +193,5 @@ def play(checkpoint: str, rerun_out: str | None = None, viewer: bool = False, nu
         return
     env, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, forced, velocity, seconds)
     data = recording(env, arrays)
-    _write_atomic(path, lambda f: f.write(data))
+    write_atomic(path, lambda f: f.write(data))
     print(f"play: {len(arrays['time'])} steps x {num_envs} envs -> {path} ({len(data) / 1e6:.1f} MB)")

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from legged_fault.config import ConfigError, check_out_path
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.robot import JOINT_NAMES, LEGS
-from legged_fault.envs.terrain import _write_atomic  # the one atomic writer of the project
+from legged_fault.atomic_io import write_atomic
 from legged_fault.evaluation.metrics import FAULT_THRESHOLD, detection_latency, fall_step, tracking_error
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
 from legged_fault.runners.policy_io import read_policy_checkpoint
@@ -106,9 +106,9 @@ def evaluate_transition(checkpoint: str, out: str, json_out: str | None = None, 
     result = {"checkpoint": checkpoint, "variant": ckpt["variant"], "fault": fault, "onset": onset, "seconds": seconds,
               "command": list(velocity), "fell_at": fell_at} | transition_metrics(arrays, joint, onset)
     figure = transition_figure(arrays, joint, onset, seconds, fell_at, ckpt["variant"])
-    _write_atomic(png, lambda f: figure.savefig(f, format="png", dpi=120))
+    write_atomic(png, lambda f: figure.savefig(f, format="png", dpi=120))
     if json_path:
-        _write_atomic(json_path, lambda f: f.write(json.dumps(result, indent=2).encode()))
+        write_atomic(json_path, lambda f: f.write(json.dumps(result, indent=2).encode()))
     print(f"eval transition: {fault} at {onset} s: "
           f"detection latency {_text(result['detection_latency'], 's', 'never')}, "
           f"velocity error before {_text(result['tracking_error_before'], 'm/s')}, "

@@ -4,28 +4,20 @@ variant, the observation layout and the curricula, and a resume that continues t
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from collections import defaultdict
+from pathlib import Path
 
 import torch
 from rsl_rl.runners import OnPolicyRunner
+
+from legged_fault.atomic_io import write_atomic
 
 from legged_fault.config import ConfigError
 
 
 def atomic_save(obj, path: str) -> None:
-    """torch.save to a temporary file beside `path`, then rename: a reader never sees half a file."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".pt")
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
+    write_atomic(Path(path), lambda f: torch.save(obj, f))
 
 def obs_layout(obs) -> dict[str, int]:
     return {key: int(value.shape[-1]) for key, value in obs.items()}
