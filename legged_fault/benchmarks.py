@@ -196,7 +196,7 @@ def bench_env(num_envs: int = 1024, threads: int = 0, terrain: str = "curriculum
         def ours() -> None:
             for t, a in enumerate(batch_actions):
                 env.step(a)
-                ctrl[t] = sim.batch.bind("ctrl")
+                ctrl[t] = sim.joint_targets
 
         elapsed, _ = _time(ours)
         times["ours"].append(elapsed)

@@ -118,6 +118,14 @@ def run(env: FaultLocomotionEnv, policy, steps: int) -> dict[str, np.ndarray]:
     return arrays
 
 
+def rollout_task(seed: int, terrain: str, seconds: float, num_envs: int) -> TaskCfg:
+    """The training task for a run of `seconds`: episodes outlast it, so only falls end one, and
+    done envs wait for run() to reset them after their row is recorded."""
+    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0, auto_reset=False)
+    cfg.sim.num_envs = num_envs
+    return cfg
+
+
 def rollout(policy: str, faults: list[str], onset: float, command: str, seconds: float, num_envs: int,
             terrain: str, seed: int, out: str, overrides: list[str] | None = None) -> dict[str, np.ndarray]:
     """Check every input, run the rollout, and write the arrays to `out` atomically."""
@@ -126,9 +134,7 @@ def rollout(policy: str, faults: list[str], onset: float, command: str, seconds:
     check_positive("--num-envs", num_envs)
     check_policy(policy)
     velocity = parse_command(command)
-    # done envs are reset by run(), after their row is recorded
-    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0, auto_reset=False)
-    cfg.sim.num_envs = num_envs
+    cfg = rollout_task(seed, terrain, seconds, num_envs)
     apply_overrides(cfg, overrides or [])
     scenario = parse_scenario(faults or ["none"], onset, joint_ranges(cfg.sim.robot))
     env = build_env(cfg, scenario, velocity)

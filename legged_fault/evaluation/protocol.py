@@ -11,9 +11,8 @@ import numpy as np
 from legged_fault.config import apply_overrides, check_positive
 from legged_fault.envs.faults import FaultScenario, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
-from legged_fault.envs.terrain import TerrainCfg
 from legged_fault.modules.femnet import OBS_DIM
-from legged_fault.rollout import build_env, joint_ranges, run
+from legged_fault.rollout import build_env, joint_ranges, rollout_task, run
 from legged_fault.runners.policy_io import load_policy
 
 
@@ -28,8 +27,7 @@ def eval_task(ckpt: dict, num_envs: int, terrain: str, seconds: float, seed: int
     faults), observation noise kept, episodes longer than the run so only falls end one."""
     check_positive("--num-envs", num_envs)
     check_positive("--seconds", seconds)
-    cfg = TaskCfg(seed=seed, terrain=TerrainCfg(preset=terrain), episode_length=seconds + 1.0, auto_reset=False)
-    cfg.sim.num_envs = num_envs
+    cfg = rollout_task(seed, terrain, seconds, num_envs)
     cfg.pushes.enabled = False
     cfg.observations.history_length = history_frames(ckpt)
     return apply_overrides(cfg, overrides or [])
