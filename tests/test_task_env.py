@@ -238,3 +238,38 @@ def test_rough_terrain_gives_a_height_scan_and_a_terrain_level_log():
     scan = obs["privileged"][:, 63:]
     assert scan.shape == (4, 187) and scan.abs().max() <= 1.0 and scan.std() > 0
     assert "Curriculum/terrain_level" in extras["log"]
+
+
+def test_task_kinematics_match_mujoco_and_the_scan_reads_the_terrain_under_the_turned_grid():
+    """Body-frame velocity, gravity and feet against MuJoCo's own rotation; the scan against a direct
+    lookup of the sample nearest every point of the yaw-turned 17 x 11 grid around the trunk."""
+    import mujoco
+    import numpy as np
+
+    cfg = task_cfg(6, terrain=TerrainCfg(preset="rough", num_columns=2, num_levels=2, tile_size=4.0,
+                                         platform_size=1.0, border=1.0), episode_length=5.0)
+    env = FaultLocomotionEnv(cfg)
+    for a in random_actions(8, 6):
+        obs, *_ = env.step(a)
+    qpos, qvel = env.sim.qpos.numpy(), env.sim.qvel.numpy()
+    foot_pos = env.sim.foot_pos.numpy()
+    points = env._scan_points.double().numpy()
+    expected_scan = []
+    for i in range(6):
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, qpos[i, 3:7])
+        rot = rot.reshape(3, 3)
+        np.testing.assert_allclose(env.base_lin_vel[i].numpy(), rot.T @ qvel[i, :3], atol=1e-5)
+        np.testing.assert_allclose(env.projected_gravity[i].numpy(), rot.T @ [0, 0, -1], atol=1e-6)
+        np.testing.assert_allclose(env.foot_pos_body[i].numpy(), (foot_pos[i] - qpos[i, :3]) @ rot, atol=1e-5)
+        heading = np.arctan2(rot[1, 0], rot[0, 0])
+        c, s = np.cos(heading), np.sin(heading)
+        x = qpos[i, 0] + c * points[:, 0] - s * points[:, 1]
+        y = qpos[i, 1] + s * points[:, 0] + c * points[:, 1]
+        col = np.round((x - env.terrain.origin[0]) / env.terrain.horizontal_scale).astype(int)
+        row = np.round((y - env.terrain.origin[1]) / env.terrain.horizontal_scale).astype(int)
+        ground = env.terrain.heights[row, col]
+        expected_scan.append(np.clip(5.0 * (qpos[i, 2] - cfg.base_height_target - ground), -1.0, 1.0))
+    scan = obs["privileged"][:, 63:].numpy()
+    assert np.std(expected_scan) > 0.01  # the rough ground shows in the scan
+    np.testing.assert_allclose(scan, np.array(expected_scan), atol=1e-4)

@@ -191,6 +191,24 @@ def test_height_at_matches_mujoco_ray_casts(mixed):
     assert mixed.height_at(torch.tensor(points, dtype=torch.float32).view(10, -1, 2)).shape == (10, 300)
 
 
+def test_sample_at_reads_the_nearest_vertex_of_the_surface(mixed):
+    rng = np.random.default_rng(1)
+    rows, cols = mixed.heights.shape
+    h = mixed.horizontal_scale
+    # random points, some outside the grid: the nearest sample of the clamped grid position
+    x = rng.uniform(mixed.origin[0] - 1.0, mixed.origin[0] + cols * h + 1.0, 2000)
+    y = rng.uniform(mixed.origin[1] - 1.0, mixed.origin[1] + rows * h + 1.0, 2000)
+    c = np.clip(np.round((x - mixed.origin[0]) / h), 0, cols - 1).astype(int)
+    r = np.clip(np.round((y - mixed.origin[1]) / h), 0, rows - 1).astype(int)
+    got = mixed.sample_at_xy(torch.tensor(x, dtype=torch.float32), torch.tensor(y, dtype=torch.float32))
+    np.testing.assert_allclose(got.numpy(), mixed.heights[r, c], atol=1e-6)
+    # at the vertices themselves the sample is the exact surface height
+    vx = torch.tensor(mixed.origin[0] + c * h, dtype=torch.float64)
+    vy = torch.tensor(mixed.origin[1] + r * h, dtype=torch.float64)
+    np.testing.assert_allclose(mixed.sample_at_xy(vx, vy).numpy(), mixed.height_at_xy(vx, vy).numpy(), atol=1e-9)
+    assert mixed.sample_at_xy(vx.view(40, 50), vy.view(40, 50)).shape == (40, 50)
+
+
 def test_height_at_clamps_outside_the_grid(mixed):
     rows, cols = mixed.heights.shape
     far = torch.tensor([[-50.0, -50.0], [1e3, 1e3], [-50.0, mixed.tile_center[1, 3, 1]]], dtype=torch.float64)

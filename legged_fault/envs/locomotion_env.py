@@ -20,8 +20,8 @@ from legged_fault.envs import observations as obs_terms
 from legged_fault.envs.commands import CommandCfg, VelocityCommands
 from legged_fault.envs.disturbances import PushCfg, Pushes
 from legged_fault.envs.faults import FaultCfg, FaultScenario, JointFaults
-from legged_fault.envs.math_utils import rotate_inverse, yaw, yaw_quat
-from legged_fault.envs.observations import History, ObservationCfg
+from legged_fault.envs.math_utils import rotation_matrix, yaw_quat
+from legged_fault.envs.observations import History, ObservationCfg, ObservationGroup
 from legged_fault.envs.rewards import TASK_TERMS, RewardCfg
 from legged_fault.envs.simulator import PhysicsRandomizationCfg, SimCfg, make_simulator
 from legged_fault.envs.terrain import Terrain, TerrainCfg
@@ -103,7 +103,8 @@ class FaultLocomotionEnv(VecEnv):
         self.faults = JointFaults(cfg.faults, self.sim, self.default_joint_pos, self.joint_ranges, self._gen)
         self.pushes = Pushes(cfg.pushes, n, dev, self._gen)
         self._scan_points = obs_terms.scan_grid(cfg.observations, dev)
-        self._gravity = torch.tensor([0.0, 0.0, -1.0], device=dev).expand(n, 3)
+        self._point_map = self._scan_point_map()
+        self._cos_max_tilt = float(torch.cos(torch.tensor(cfg.terminations.max_tilt)))
         self.reward_names = list(cfg.rewards.terms)
         self._reward_dt = torch.tensor([t.weight * self.dt for t in cfg.rewards.terms.values()], device=dev)
         self._task_terms = torch.tensor([name in TASK_TERMS for name in self.reward_names], device=dev)
@@ -122,61 +123,78 @@ class FaultLocomotionEnv(VecEnv):
         self.history = History(n, cfg.observations.history_length, 45, dev)
         self._reset_envs(torch.arange(n, device=dev))
         self._refresh()
+        ocfg = cfg.observations
+        self._policy_obs = ObservationGroup(ocfg.policy, self, ocfg.noise_level)
+        self._privileged_obs = ObservationGroup(ocfg.privileged, self, 0.0)
         self._obs = self._observe_all()
         self.history.fill(torch.arange(n, device=dev), self._obs["policy_now"])
         self._obs = self._groups(self._obs)
 
     # --- the task state, recomputed after every physics step ---
-    def _scan_xy(self, env_ids: torch.Tensor | None = None) -> torch.Tensor:
-        """(n, P, 2) world xy of the height scan points, turned with each trunk's heading."""
-        quat, base = (self.base_quat, self.base_pos) if env_ids is None else (self.base_quat[env_ids], self.base_pos[env_ids])
-        heading = yaw(quat)[:, None]
-        c, s = torch.cos(heading), torch.sin(heading)
-        px, py = self._scan_points[:, 0], self._scan_points[:, 1]
-        x = torch.addcmul(base[:, 0:1], c, px).sub_(s * py)
-        y = torch.addcmul(base[:, 1:2], s, px).add_(c * py)
-        return torch.stack([x, y], -1)
-
-    def _body_state(self, rows) -> dict[str, torch.Tensor]:
-        """What the observations need of the trunk and joints, for all envs or some rows."""
-        qpos = self.sim.qpos[rows].to(self.device, torch.float32)
-        qvel = self.sim.qvel[rows].to(self.device, torch.float32)
-        quat = qpos[:, 3:7]
+    def _kinematics(self, rows) -> dict[str, torch.Tensor]:
+        """The trunk, joint and foot state of all envs (rows = slice(None)) or some rows, with the terrain
+        height at the scan points (nearest grid samples), under the feet and under the trunk (exact)."""
+        sim, dev = self.sim, self.device
+        qpos = sim.qpos[rows].to(dev, torch.float32)
+        qvel = sim.qvel[rows].to(dev, torch.float32)
+        foot_pos = sim.foot_pos[rows].to(dev, torch.float32)
+        base_pos = qpos[:, :3]
+        rot = rotation_matrix(qpos[:, 3:7])
+        # world -> body frame for the trunk velocity and the feet at once: v_body = R^T v, as rows v @ R
+        body = torch.cat([qvel[:, None, :3], foot_pos - base_pos[:, None]], 1).bmm(rot)
+        # one matrix product turns the scan grid with each trunk's heading, moves it to the trunk and
+        # appends the feet and the trunk itself: x and y of every point the task needs a height for
+        heading = torch.atan2(rot[:, 1, 0], rot[:, 0, 0])
+        place = torch.cat([heading.cos()[:, None], heading.sin()[:, None], base_pos[:, :2],
+                           foot_pos[..., :2].flatten(1)], 1)
+        points = place.mm(self._point_map)
+        p = self._scan_points.shape[0]
+        scan = self.terrain.sample_at_xy(points[:, :p], points[:, p : 2 * p])
+        # the feet and the trunk on the exact surface (the rewards use them)
+        heights = self.terrain.height_at_xy(points[:, 2 * p : 2 * p + 5], points[:, 2 * p + 5 :])
         return {
-            "base_pos": qpos[:, :3], "base_quat": quat,
-            "base_lin_vel": rotate_inverse(quat, qvel[:, :3]),
+            "base_pos": base_pos, "base_quat": qpos[:, 3:7],
+            "base_lin_vel": body[:, 0],
             "base_ang_vel": qvel[:, 3:6],  # MuJoCo's free joint: already in the body frame
-            "projected_gravity": rotate_inverse(quat, self._gravity[: len(quat)]),
+            "projected_gravity": -rot[:, 2],  # R^T (0, 0, -1)
             "joint_pos": qpos[:, 7:], "joint_vel": qvel[:, 6:],
+            "foot_pos_body": body[:, 1:],
+            "scan_heights": scan,
+            "foot_height": foot_pos[..., 2] - heights[:, :4] - FOOT_RADIUS,
+            "base_height": base_pos[:, 2] - heights[:, -1],
         }
+
+    def _scan_point_map(self) -> torch.Tensor:
+        """(12, 2 P + 10): [cos, sin, base x, base y, foot x, y x 4] -> x, y of the P scan points,
+        then x, y of the 4 feet and the trunk."""
+        px, py = self._scan_points[:, 0], self._scan_points[:, 1]
+        p = len(px)
+        m = torch.zeros(12, 2 * p + 10, device=self.device)
+        scan_x, scan_y, extra_x, extra_y = m[:, :p], m[:, p : 2 * p], m[:, 2 * p : 2 * p + 5], m[:, 2 * p + 5 :]
+        scan_x[0], scan_x[1], scan_y[0], scan_y[1] = px, -py, py, px  # x = c px - s py, y = s px + c py
+        scan_x[2], scan_y[3] = 1.0, 1.0
+        for foot in range(4):
+            extra_x[4 + 2 * foot, foot], extra_y[5 + 2 * foot, foot] = 1.0, 1.0
+        extra_x[2, 4], extra_y[3, 4] = 1.0, 1.0
+        return m
 
     def _refresh(self) -> None:
         """Recompute the task state from the simulator after a step."""
         sim, dev = self.sim, self.device
-        for name, value in self._body_state(slice(None)).items():
+        for name, value in self._kinematics(slice(None)).items():
             setattr(self, name, value)
         self.joint_torque = sim.joint_torque.to(dev, torch.float32)
-        foot_pos = sim.foot_pos.to(dev, torch.float32)
         self.foot_vel = sim.foot_vel.to(dev, torch.float32)
         self.foot_force = sim.foot_force.to(dev, torch.float32)
         self.body_contact_force = sim.body_contact_force.to(dev, torch.float32)
-        self.foot_pos_body = rotate_inverse(self.base_quat, foot_pos - self.base_pos[:, None])
-        # one height query for the scan, the feet and the trunk
-        points = torch.cat([self._scan_xy(), foot_pos[..., :2], self.base_pos[:, None, :2]], dim=1)
-        heights = self.terrain.height_at(points)
-        p = self._scan_points.shape[0]
-        self.scan_heights = heights[:, :p]
-        self.foot_height = foot_pos[..., 2] - heights[:, p : p + 4] - FOOT_RADIUS
-        self.base_height = self.base_pos[:, 2] - heights[:, -1]
         faulty_leg = self.faults.vector.view(-1, 4, 3).any(-1)
         self.normal_legs = ~faulty_leg
         self.faulty_leg_joints = faulty_leg.repeat_interleave(3, dim=1).float()
 
     def _refresh_rows(self, env_ids: torch.Tensor) -> None:
         """After resets: the observed state of the new episodes only (rewards wait for the next step)."""
-        for name, value in self._body_state(env_ids.cpu()).items():
+        for name, value in self._kinematics(env_ids.cpu()).items():
             getattr(self, name)[env_ids] = value
-        self.scan_heights[env_ids] = self.terrain.height_at(self._scan_xy(env_ids))
 
     def _update_contacts(self) -> torch.Tensor:
         contact = self.foot_force > 1.0
@@ -211,7 +229,7 @@ class FaultLocomotionEnv(VecEnv):
 
         time_outs = self.episode_length_buf >= self.max_episode_length
         fell = (self.body_contact_force > cfg.terminations.contact_force).any(1)
-        fell |= self.projected_gravity[:, 2] > -torch.cos(torch.tensor(cfg.terminations.max_tilt))
+        fell |= self.projected_gravity[:, 2] > -self._cos_max_tilt
         dones = time_outs | fell | unstable
         self._unstable_resets += int(unstable.sum())
 
@@ -241,13 +259,11 @@ class FaultLocomotionEnv(VecEnv):
 
     def _observe_all(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Every observation group of all envs, or of some rows."""
-        ocfg = self.cfg.observations
-        noise = self._gen if ocfg.noise else None
-        clean = obs_terms.compute(ocfg.policy, self, ocfg.noise_level, None, rows)
+        clean, noisy = self._policy_obs(self, rows, self._gen if self.cfg.observations.noise else None)
         every = slice(None) if rows is None else rows
         return {
-            "policy_now": clean if noise is None else obs_terms.compute(ocfg.policy, self, ocfg.noise_level, noise, rows),
-            "privileged": torch.cat([clean, obs_terms.compute(ocfg.privileged, self, 0.0, None, rows)], dim=1),
+            "policy_now": noisy,
+            "privileged": torch.cat([clean, self._privileged_obs(self, rows)[0]], dim=1),
             "base_lin_vel": self.base_lin_vel[every].clone(),
             "fault": self.faults.vector[every],
         }

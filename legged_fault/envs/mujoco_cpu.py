@@ -100,6 +100,8 @@ class MujocoCpuSimulator(Simulator):
         self._warnings = np.zeros(n, dtype=np.int64)
         self.resample_physics(torch.arange(n))
 
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        self._default_state = self.batch.state[0].copy()  # what mj_resetData leaves: time 0, no warm start
         qpos, qvel = self.standing_state(n)
         self.reset(torch.arange(n), qpos, qvel)
 
@@ -169,7 +171,7 @@ class MujocoCpuSimulator(Simulator):
             return
         # the batch's own calls take sorted ids; numpy writes follow the caller's order
         sorted_ids = np.sort(ids)
-        self.batch.reset(sorted_ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        self.batch.state[ids] = self._default_state  # mj_resetData's state, without a call per env
         self._qpos[ids] = _np(qpos)
         self._qvel[ids] = _np(qvel)
         self._ctrl[ids] = np.clip(self._qpos[ids, 7:], self._target_low[ids], self._target_high[ids])

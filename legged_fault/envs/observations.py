@@ -91,7 +91,8 @@ class ObservationCfg:
     history_length: int = 5  # H frames o_t..o_{t-H+1} for the estimator (paper: N = 5)
     noise: bool = True
     noise_level: float = 1.0  # multiplies every term's noise
-    # height scan: 17 x 11 points, 0.1 m apart, yaw-aligned around the trunk (legged_gym)
+    # height scan: 17 x 11 points, 0.1 m apart, yaw-aligned around the trunk, each reading the nearest
+    # heightfield sample (legged_gym)
     scan_x: tuple[float, float, int] = (-0.8, 0.8, 17)
     scan_y: tuple[float, float, int] = (-0.5, 0.5, 11)
     policy: dict[str, ObsTerm] = field(default_factory=policy_terms)
@@ -104,20 +105,42 @@ class ObservationCfg:
             raise ConfigError(f"observations.noise_level must be >= 0, got {self.noise_level}")
 
 
-def compute(terms: dict[str, ObsTerm], env, noise_level: float, generator: torch.Generator | None,
-            rows: torch.Tensor | None = None) -> torch.Tensor:
-    """Concatenate the terms (of all envs, or of `rows`), scaled; with a generator, add their uniform noise."""
-    parts = []
-    for term in terms.values():
-        value = term.func(env) if rows is None else term.func(env)[rows]
-        if generator is not None and term.noise > 0:
-            u = torch.rand(value.shape, device=value.device, generator=generator)
-            value = value + (2.0 * u - 1.0) * (term.noise * noise_level)
-        value = value * (term.scale if isinstance(term.scale, float) else value.new_tensor(term.scale))
-        if term.clip is not None:
-            value = value.clamp(-term.clip, term.clip)
-        parts.append(value)
-    return torch.cat(parts, dim=1)
+class ObservationGroup:
+    """A group's terms, concatenated; scale, noise and clip then act column-wise on the whole group
+    (a few tensor ops per step instead of several per term)."""
+
+    def __init__(self, terms: dict[str, ObsTerm], env, noise_level: float):
+        self.terms = list(terms.values())
+        dims = [term.func(env).shape[1] for term in self.terms]
+        device = env.device
+
+        def columns(values) -> torch.Tensor:
+            return torch.cat([torch.as_tensor(v, dtype=torch.float32, device=device).expand(d).clone()
+                              for v, d in zip(values, dims)])
+
+        self.scale = columns([term.scale for term in self.terms])
+        # uniform noise +-noise x scale, drawn as u in [-1, 1) times this amplitude
+        self.noise = columns([term.noise * noise_level for term in self.terms]) * self.scale
+        self.noisy = bool((self.noise > 0).any())
+        clips = [term.clip for term in self.terms]
+        self.clip = None
+        if any(c is not None for c in clips):
+            self.clip = columns([float("inf") if c is None else c for c in clips])
+            self.clip = (-self.clip, self.clip)
+
+    def __call__(self, env, rows: torch.Tensor | None = None,
+                 generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """(clean, noisy) observations of all envs or of `rows`; noisy is clean without a generator."""
+        values = [term.func(env) if rows is None else term.func(env)[rows] for term in self.terms]
+        scaled = torch.cat(values, dim=1).mul_(self.scale)
+        noisy = scaled
+        if generator is not None and self.noisy:
+            u = torch.empty_like(scaled).uniform_(-1.0, 1.0, generator=generator)
+            noisy = torch.addcmul(scaled, u, self.noise)
+        if self.clip is not None:
+            scaled = scaled.clamp_(*self.clip)
+            noisy = scaled if noisy is scaled else noisy.clamp_(*self.clip)
+        return scaled, noisy
 
 
 def scan_grid(cfg: ObservationCfg, device: torch.device) -> torch.Tensor:

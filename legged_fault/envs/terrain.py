@@ -139,7 +139,7 @@ class Terrain:
             self.heights = self._generate()
             platform = self.heights[np.ix_(centre_row, centre_col)]
         self.tile_origin = np.concatenate([self.tile_center, platform[..., None]], axis=-1)
-        self._samplers: dict[tuple[torch.device, torch.dtype], tuple[torch.Tensor, torch.Tensor]] = {}
+        self._samplers: dict[tuple[torch.device, torch.dtype], torch.Tensor] = {}
 
     def _generate(self) -> np.ndarray:
         cfg = self.cfg
@@ -195,43 +195,59 @@ class Terrain:
 
     # ---------------------------------------------------------------- height sampling
 
-    def _pairs_on(self, device: torch.device, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
-        """The heights as overlapping (sample, next sample) pairs, so one gather fetches two corners,
-        and the origin, both on the caller's device and dtype (made once per device and dtype)."""
+    def _samples_on(self, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
+        """The height samples, flattened row by row, on the caller's device and dtype (made once each)."""
         key = (device, dtype)
         if key not in self._samplers:
-            flat = torch.as_tensor(self.heights.ravel(), dtype=dtype, device=device)
-            pairs = flat.as_strided((flat.numel() - 1, 2), (1, 1))
-            self._samplers[key] = (pairs, torch.as_tensor(self.origin, dtype=dtype, device=device))
+            self._samplers[key] = torch.as_tensor(self.heights.ravel(), dtype=dtype, device=device)
         return self._samplers[key]
+
+    def _grid_coords(self, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """World x, y -> fractional column and row, clamped to the grid (new contiguous tensors)."""
+        rows, cols = self.heights.shape
+        inv = 1.0 / self.horizontal_scale
+        u = torch.add(-self.origin[0] * inv, x, alpha=inv).clamp_(0, cols - 1)
+        v = torch.add(-self.origin[1] * inv, y, alpha=inv).clamp_(0, rows - 1)
+        if v.dtype == torch.float32 and rows * cols >= 2**24:  # float32 counts cells exactly only up to 2^24
+            u, v = u.double(), v.double()
+        return u, v
 
     def height_at(self, xy: torch.Tensor) -> torch.Tensor:
         """Terrain height (...) at world points xy (..., 2), as MuJoCo's heightfield surface has it.
 
         Points outside the grid take the height of the nearest edge sample.
         """
+        return self.height_at_xy(xy[..., 0], xy[..., 1])
+
+    def height_at_xy(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """height_at with the coordinates apart: (...) heights at world points (x, y), each (...)."""
         if self.is_flat:
-            return xy.new_zeros(xy.shape[:-1])
-        pairs, origin = self._pairs_on(xy.device, xy.dtype)
-        rows, cols = self.heights.shape
-        inv = 1.0 / self.horizontal_scale
-        # grid coordinates in cells; every op below runs on contiguous (n,) tensors, and the triangle is
-        # picked by lerp with a 0/1 weight: torch.where over a bool mask is ~20x slower on the CPU
-        u = (xy[..., 0] - origin[0]).mul_(inv).clamp_(0, cols - 1).reshape(-1)
-        v = (xy[..., 1] - origin[1]).mul_(inv).clamp_(0, rows - 1).reshape(-1)
-        c0, r0 = u.floor().clamp_(max=cols - 2), v.floor().clamp_(max=rows - 2)
-        fx, fy = u.sub_(c0), v.sub_(r0)
-        if r0.dtype == torch.float32 and rows * cols >= 2**24:  # float32 counts cells exactly only up to 2^24
-            r0, c0 = r0.double(), c0.double()
-        i00 = (r0 * cols).add_(c0).long()  # in floating point: int64 arithmetic is several times slower here
-        low, high = pairs.index_select(0, i00), pairs.index_select(0, i00.add_(cols))  # (h00, h01), (h10, h11)
-        h00, h01, h10, h11 = low[:, 0], low[:, 1], high[:, 0], high[:, 1]
+            return x.new_zeros(x.shape)
+        flat = self._samples_on(x.device, x.dtype)
+        pairs = flat.as_strided((flat.numel() - 1, 2), (1, 1))  # (sample, next sample): one gather, two corners
+        cols = self.heights.shape[1]
+        u, v = self._grid_coords(x.reshape(-1), y.reshape(-1))
+        c0, r0 = u.floor().clamp_(max=cols - 2), v.floor().clamp_(max=self.heights.shape[0] - 2)
+        fx, fy = u.sub_(c0).to(x.dtype), v.sub_(r0).to(x.dtype)
+        cell = torch.addcmul(c0, r0, r0.new_tensor(float(cols))).long()  # float arithmetic: int64 is slower here
+        (h00, h01), (h10, h11) = pairs.index_select(0, cell).unbind(1), pairs.index_select(0, cell + cols).unbind(1)
         # MuJoCo splits every cell along its (r, c)-(r+1, c+1) diagonal (engine_ray.c and the heightfield
-        # collider alike). Below it (fx >= fy) lies the triangle with corner h01, above it the one with h10;
-        # on either, h = h00 + max(fx, fy) (h_mid - h00) + min(fx, fy) (h11 - h_mid).
-        h_mid = torch.lerp(h10, h01, (fx >= fy).to(fx.dtype))
-        height = torch.addcmul(h00, torch.maximum(fx, fy), h_mid - h00)
-        return height.addcmul_(torch.minimum(fx, fy), h11 - h_mid).view(xy.shape[:-1])
+        # collider alike): below it (fx >= fy) h = h00 + fx (h01 - h00) + fy (h11 - h01), above it
+        # h = h00 + fy (h10 - h00) + fx (h11 - h10); both are h00 + fx (h01 - h00) + fy (h10 - h00)
+        # + min(fx, fy) (h11 - h01 - h10 + h00). Arithmetic only: torch.where is ~20x slower on the CPU.
+        height = torch.addcmul(h00, fx, h01 - h00).addcmul_(fy, h10 - h00)
+        return height.addcmul_(torch.minimum(fx, fy), h11 - h01 - h10 + h00).view(x.shape)
+
+    def sample_at_xy(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """The height sample (a vertex of MuJoCo's surface) nearest each world point (x, y), (...).
+
+        What a height scan reads, as legged_gym's scan reads its grid samples: one gather per point,
+        several times cheaper than height_at's exact surface (points outside the grid: the nearest edge)."""
+        if self.is_flat:
+            return x.new_zeros(x.shape)
+        u, v = self._grid_coords(x, y)
+        index = torch.addcmul(u.round_(), v.round_(), v.new_tensor(float(self.heights.shape[1]))).int()
+        return self._samples_on(x.device, x.dtype).index_select(0, index.view(-1)).view(x.shape)
 
     # ---------------------------------------------------------------- export
 
