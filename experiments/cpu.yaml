@@ -1,5 +1,7 @@
 # The CPU-sized DreamFLEX experiment: what `legged-fault train` runs with no arguments.
-# 1024 envs on the curriculum terrain, sized for a 2-core laptop (README: "Training on a CPU").
+# 1024 envs for 700 iterations, sized for a 2-core laptop (README: "Training on a CPU").
+# The hour goes to the ground its bar is measured on: smooth slopes, rough ground and fractal
+# noise (no stairs or discrete blocks; experiments/paper.yaml trains on all five kinds).
 variant: dreamflex
 max_iterations: 700
 log_dir: runs/dreamflex_cpu
@@ -8,3 +10,5 @@ task:
     num_envs: 1024
   terrain:
     preset: curriculum
+    # column shares in the order smooth, rough, discrete, stairs, fractal
+    proportions: [0.3, 0.4, 0.0, 0.0, 0.3]

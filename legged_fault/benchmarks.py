@@ -193,6 +193,7 @@ def bench_env(num_envs: int = 1024, threads: int = 0, terrain: str = "curriculum
                                "body_mass", "body_ipos"))
         start = sim.batch.state.copy()
 
+        @torch.inference_mode()  # as the runner's rollouts call the env
         def ours() -> None:
             for t, a in enumerate(batch_actions):
                 env.step(a)

@@ -273,3 +273,17 @@ def test_task_kinematics_match_mujoco_and_the_scan_reads_the_terrain_under_the_t
     scan = obs["privileged"][:, 63:].numpy()
     assert np.std(expected_scan) > 0.01  # the rough ground shows in the scan
     np.testing.assert_allclose(scan, np.array(expected_scan), atol=1e-4)
+
+
+def test_reset_after_steps_under_inference_mode_works_outside_it():
+    """rsl-rl collects under torch.inference_mode(); a user may then reset (and step) the same env
+    outside it, as an evaluation after training does."""
+    env = FaultLocomotionEnv(task_cfg(3))
+    with torch.inference_mode():
+        for a in random_actions(5, 3):
+            env.step(a)
+    env.reset_envs(torch.tensor([1]))
+    obs = env.get_observations()
+    assert torch.equal(obs["history"][1], obs["policy"][1].repeat(5))  # the new episode's first frame
+    obs, *_ = env.step(torch.zeros(3, 12))
+    assert obs["policy"].isfinite().all()

@@ -235,3 +235,55 @@ def test_malformed_command_is_one_clear_line(text):
         parse_command(text)
     assert "\n" not in str(info.value)
     assert parse_command("0.5,-0.2,0.1") == (0.5, -0.2, 0.1)
+
+
+def test_a_fault_injected_mid_walk_sets_in_at_once_and_repairs(held_robot):
+    """inject_faults (the viewer's F and C keys): no reset, f_t flips now, a `hold` lock clamps the
+    joint at the angle it had at that moment; the healthy scenario frees it again."""
+    env = FaultLocomotionEnv(task_cfg(3, robot=held_robot))
+    force(env, ["none"])
+    hold_in_air(env)
+    actions = random_actions(230, 3)
+    for a in actions[:30]:
+        env.step(a)
+    steps_before = env.episode_length_buf.clone()
+    angle = env.joint_pos[:, FR_CALF].clone()
+    env.inject_faults(parse_scenario(["FR_calf:locked:hold"], 0.0, env.joint_ranges.cpu()))
+    expected = torch.zeros(3, 12)
+    expected[:, FR_CALF] = 1.0
+    assert torch.equal(env.faults.vector, expected)
+    locked = []
+    for a in actions[30:80]:
+        obs, *_ = env.step(a)
+        locked.append(env.joint_pos[:, FR_CALF].clone())
+    assert torch.equal(obs["fault"], expected)
+    assert torch.equal(env.episode_length_buf, steps_before + 50)  # the episode went on
+    locked = torch.stack(locked)
+    assert ((locked - angle).abs() <= Q_THR + PD_SLACK).all()
+    env.inject_faults(parse_scenario(["none"], 0.0, env.joint_ranges.cpu()))
+    assert not env.faults.vector.any()
+    free = []
+    for a in actions[80:]:
+        env.step(a)
+        free.append(env.joint_pos[:, FR_CALF].clone())
+    free = torch.stack(free)  # the repaired calf follows its +-0.25 rad targets again
+    swing_locked, swing_free = locked.amax(0) - locked.amin(0), free.amax(0) - free.amin(0)
+    assert (swing_free > 0.3).all() and (swing_free > 2 * swing_locked).all()
+
+
+def test_viewer_keys_change_the_command_and_inject_the_fault():
+    from legged_fault.evaluation.play import handle_key
+
+    env = FaultLocomotionEnv(task_cfg(2))
+    command = [0.5, 0.0, 0.0]
+    env.commands.fix(tuple(command))
+    inject = parse_scenario(["RR_thigh:weakened:0.0"], 0.0, env.joint_ranges.cpu())
+    for key in (265, 265, 263):  # up, up, left
+        handle_key(env, key, command, inject)
+    assert command == [0.7, 0.0, 0.2]
+    assert torch.allclose(env.commands.command, torch.tensor([[0.7, 0.0, 0.2]] * 2))
+    handle_key(env, ord("F"), command, inject)
+    assert env.faults.vector[:, RR_THIGH].all() and env.faults.vector.sum() == 2
+    assert (env.sim.torque_scale[:, RR_THIGH] == 0.0).all()
+    handle_key(env, ord("C"), command, inject)
+    assert not env.faults.vector.any() and (env.sim.torque_scale == 1.0).all()

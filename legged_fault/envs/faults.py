@@ -163,19 +163,8 @@ class JointFaults:
         if n == 0:
             return
         dev = self.kind.device
-        kind = torch.zeros(n, 12, dtype=torch.long, device=dev)
-        q_cen = self.default_pos.expand(n, 12).clone()
-        k_tau = torch.ones(n, 12, device=dev)
-        hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
+        kind, q_cen, k_tau, hold = self._scenario_state(self.scenario or FaultScenario(), n)
         if self.scenario is not None:
-            for f in self.scenario.faults:
-                kind[:, f.joint] = LOCKED if f.kind == "locked" else WEAKENED
-                if f.kind == "locked":
-                    hold[:, f.joint] = f.value == "hold"
-                    if isinstance(f.value, float):
-                        q_cen[:, f.joint] = f.value
-                else:
-                    k_tau[:, f.joint] = float(f.value)
             onset = torch.full((n,), self.scenario.onset, device=dev)
         else:
             cfg, cur = self.cfg, self.curriculum
@@ -198,6 +187,34 @@ class JointFaults:
         later = env_ids[onset > 0]  # healthy until their onset; the rest set in at update(), now
         if len(later):
             self._apply(later)
+
+    def _scenario_state(self, scenario: FaultScenario, n: int) -> tuple[torch.Tensor, ...]:
+        """(kind, q_cen, k_tau, hold) of n envs given `scenario` (healthy where it names no joint)."""
+        dev = self.kind.device
+        kind = torch.zeros(n, 12, dtype=torch.long, device=dev)
+        q_cen = self.default_pos.expand(n, 12).clone()
+        k_tau = torch.ones(n, 12, device=dev)
+        hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
+        for f in scenario.faults:
+            kind[:, f.joint] = LOCKED if f.kind == "locked" else WEAKENED
+            if f.kind == "locked":
+                hold[:, f.joint] = f.value == "hold"
+                if isinstance(f.value, float):
+                    q_cen[:, f.joint] = f.value
+            else:
+                k_tau[:, f.joint] = float(f.value)
+        return kind, q_cen, k_tau, hold
+
+    def inject(self, env_ids: torch.Tensor, scenario: FaultScenario, joint_pos: torch.Tensor) -> None:
+        """Replace the faults of running envs by `scenario` now, mid-episode: f_t flips at once and a
+        `hold` lock takes the joint's angle of this moment (a healthy scenario repairs the joints)."""
+        kind, q_cen, k_tau, hold = self._scenario_state(scenario, len(env_ids))
+        self.kind[env_ids], self.k_tau[env_ids] = kind, k_tau
+        self.q_cen[env_ids] = torch.where(hold, joint_pos[env_ids], q_cen)
+        self.hold[env_ids] = False  # already resolved to this moment's angle
+        self.onset[env_ids] = 0.0
+        self.active[env_ids] = True
+        self._apply(env_ids)
 
     def update(self, episode_time: torch.Tensor, joint_pos: torch.Tensor) -> None:
         """Set in the faults whose onset time has come (a `hold` lock takes the angle of now)."""

@@ -120,6 +120,7 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
         self._finished_task_reward, self._finished_episodes, self._unstable_resets = 0.0, 0, 0
         self._steps = 0
+        self._inference = False  # whether the last step ran under torch.inference_mode (see reset_envs)
         self.history = History(n, cfg.observations.history_length, 45, dev)
         self._reset_envs(torch.arange(n, device=dev))
         self._refresh()
@@ -210,6 +211,7 @@ class FaultLocomotionEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         cfg = self.cfg
+        self._inference = torch.is_inference_mode_enabled()
         self.last_last_actions, self.last_actions = self.last_actions, self.actions
         self.actions = actions.to(self.device).clamp(-cfg.action_clip, cfg.action_clip)
         applied = self.applied_actions if cfg.action_latency else self.actions
@@ -285,17 +287,20 @@ class FaultLocomotionEnv(VecEnv):
         Only the reset rows change: the other envs keep the observation (and its noise) that
         step() gave them, so their history still starts with it; returned tensors stay untouched.
         """
-        env_ids = env_ids.to(self.device)
-        log = self._reset_envs(env_ids)
-        self._refresh_rows(env_ids)
-        fresh = self._observe_all(env_ids)
-        previous = self._obs
-        observed = {"policy_now": previous["policy"], "privileged": previous["privileged"],
-                    "base_lin_vel": previous["base_lin_vel"], "fault": previous["fault"]}
-        observed = {key: value.index_put((env_ids,), fresh[key]) for key, value in observed.items()}
-        self.history.fill(env_ids, fresh["policy_now"])
-        self._obs = self._groups(observed)
-        return log
+        # rsl-rl steps the env under torch.inference_mode(); the tensors step() made then can only be
+        # written in place in that mode, so a reset runs in the mode of the last step
+        with torch.inference_mode(self._inference):
+            env_ids = env_ids.to(self.device)
+            log = self._reset_envs(env_ids)
+            self._refresh_rows(env_ids)
+            fresh = self._observe_all(env_ids)
+            previous = self._obs
+            observed = {"policy_now": previous["policy"], "privileged": previous["privileged"],
+                        "base_lin_vel": previous["base_lin_vel"], "fault": previous["fault"]}
+            observed = {key: value.index_put((env_ids,), fresh[key]) for key, value in observed.items()}
+            self.history.fill(env_ids, fresh["policy_now"])
+            self._obs = self._groups(observed)
+            return log
 
     def _reset_envs(self, env_ids: torch.Tensor) -> dict:
         """Start new episodes for env_ids; the caller refreshes the task state afterwards."""
@@ -358,6 +363,12 @@ class FaultLocomotionEnv(VecEnv):
     def force_faults(self, scenario: FaultScenario | None) -> None:
         """Evaluation: every env gets `scenario` at its resets (None: sample as in training)."""
         self.faults.force(scenario)
+
+    def inject_faults(self, scenario: FaultScenario, env_ids: torch.Tensor | None = None) -> None:
+        """Set `scenario` in now on running envs (default all), mid-episode: the viewer's fault key.
+        Resets afterwards draw their faults as before (force_faults)."""
+        ids = torch.arange(self.num_envs, device=self.device) if env_ids is None else env_ids.to(self.device)
+        self.faults.inject(ids, scenario, self.joint_pos)
 
     def state_dict(self) -> dict:
         """Curricula state, for checkpoints."""

@@ -37,7 +37,6 @@ from legged_fault.runners.policy_io import load_policy, read_policy_checkpoint
 VISUAL_GROUP = 1  # the MJCF's visual geoms; the feet (collision spheres) are drawn as well
 MESH_VERTICES = 250_000  # terrain samples in a recording, at most (a few MB)
 MARGIN = 2.0  # m of terrain around the robots' paths
-FAULT_DELAY = 1.0  # s from a viewer respawn until its injected fault sets in
 
 
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:
@@ -145,6 +144,20 @@ def check_display() -> None:
                           "and open it with `rerun OUT.rrd`")
 
 
+COMMAND_KEYS = {265: (0, 0.1), 264: (0, -0.1), 263: (2, 0.2), 262: (2, -0.2)}  # GLFW arrows: vx, yaw rate
+
+
+def handle_key(env: FaultLocomotionEnv, key: int, command: list[float], inject: FaultScenario) -> None:
+    """A viewer key, between steps: arrows change the command (vx, yaw rate), F sets the fault
+    scenario in now, mid-walk, C repairs every joint."""
+    if key in COMMAND_KEYS:
+        index, delta = COMMAND_KEYS[key]
+        command[index] = round(command[index] + delta, 2)
+        env.commands.fix(tuple(command))
+    elif key in (ord("F"), ord("C")):
+        env.inject_faults(inject if key == ord("F") else FaultScenario())
+
+
 def watch(env: FaultLocomotionEnv, policy, inject: FaultScenario) -> None:
     """MuJoCo's viewer on env 0 at the control rate until it is closed; the keys act between steps."""
     import mujoco.viewer
@@ -152,21 +165,14 @@ def watch(env: FaultLocomotionEnv, policy, inject: FaultScenario) -> None:
     model, data = env.sim.model, mujoco.MjData(env.sim.model)
     command = env.commands.command[0].tolist()
     pressed: list[int] = []  # key codes from the viewer's thread, handled here between steps
-    steps = {265: (0, 0.1), 264: (0, -0.1), 263: (2, 0.2), 262: (2, -0.2)}  # GLFW arrows: vx, yaw rate
     with mujoco.viewer.launch_passive(model, data, key_callback=pressed.append) as viewer:
         obs = env.get_observations()
         while viewer.is_running():
             started = time.perf_counter()
             while pressed:
-                key = pressed.pop(0)
-                if key in steps:
-                    index, delta = steps[key]
-                    command[index] = round(command[index] + delta, 2)
-                    env.commands.fix(tuple(command))
-                elif key in (ord("F"), ord("C")):  # a scenario applies from a reset on: respawn
-                    env.force_faults(inject if key == ord("F") else FaultScenario())
-                    env.reset_envs(torch.arange(env.num_envs, device=env.device))
-                print(f"play: command {command}", file=sys.stderr)
+                handle_key(env, pressed.pop(0), command, inject)
+                print(f"play: command {command}, faulty joints {env.faults.vector[0].nonzero().flatten().tolist()}",
+                      file=sys.stderr)
             obs, _, _, _ = env.step(policy.act(obs))
             data.qpos[:] = env.sim.qpos[0].numpy()
             mujoco.mj_forward(model, data)
@@ -188,7 +194,7 @@ def play(checkpoint: str, rerun_out: str | None = None, viewer: bool = False, nu
     forced = scenario(faults or ["none"], onset, cfg)
     if viewer:
         env = build_env(cfg, forced, velocity)
-        inject = scenario(faults or ["FR_calf:locked"], FAULT_DELAY, cfg)
+        inject = scenario(faults or ["FR_calf:locked"], 0.0, cfg)
         watch(env, load_policy(checkpoint, env, ckpt=ckpt), inject)
         return
     env, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, forced, velocity, seconds)
