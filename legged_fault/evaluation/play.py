@@ -3,9 +3,9 @@
 `--rerun OUT.rrd` writes a rerun recording to open offline (`rerun OUT.rrd`): the terrain around
 the robots' paths as a mesh, every robot body's pose per step, and per robot the foot contact
 forces, commanded / actual / estimated velocity, and the true / estimated fault vector as time
-series. `--viewer` opens MuJoCo's interactive viewer on env 0 (needs a display; not covered by
-the tests): arrow keys change the command, F respawns the robot with the `--fault` scenario
-setting in 1 s later, C respawns it healthy.
+series. `--viewer` opens MuJoCo's interactive viewer on env 0 (needs a display): arrow keys
+change the command, F sets the `--fault` scenario in at once, mid-walk, C repairs every joint
+(`handle_key`, tested without a display).
 """
 
 from __future__ import annotations
