@@ -26,7 +26,7 @@ def check_out_path(name: str, out: str, suffixes: tuple[str, ...]) -> Path:
     """An output file named by option `name`: one of `suffixes`, in a folder that exists."""
     path = Path(out)
     if path.suffix.lower() not in suffixes:
-        raise ConfigError(f"{name} {out!r} must end in {' or '.join(suffixes)}")
+        raise ConfigError(f"{name} {out!r} has an unknown extension; allowed: {', '.join(suffixes)}")
     if not path.parent.resolve().is_dir():
         raise ConfigError(f"{name} {out!r}: folder {str(path.parent)!r} does not exist")
     return path

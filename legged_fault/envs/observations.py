@@ -125,8 +125,8 @@ class ObservationGroup:
         clips = [term.clip for term in self.terms]
         self.clip = None
         if any(c is not None for c in clips):
-            self.clip = columns([float("inf") if c is None else c for c in clips])
-            self.clip = (-self.clip, self.clip)
+            limit = columns([float("inf") if c is None else c for c in clips])
+            self.clip = (-limit, limit)
 
     def __call__(self, env, rows: torch.Tensor | None = None,
                  generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:

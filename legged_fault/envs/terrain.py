@@ -9,7 +9,6 @@ grid, and the tile grid starts at world (0, 0). See terrain_kinds.py for the geo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -17,7 +16,7 @@ import torch
 import trimesh
 
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import ConfigError, check_positive
+from legged_fault.config import ConfigError, check_out_path, check_positive
 from legged_fault.envs.terrain_kinds import DIRECTIONAL, KINDS, KindParams, cells, check_kind, make_tile
 
 PRESETS = ("flat", "curriculum", "fractal", "smooth", "rough", "discrete", "stairs", "fractal-levels")
@@ -285,7 +284,7 @@ class Terrain:
 
     def export(self, out: str) -> None:
         """Write the mesh (.obj, .ply) or the heights and tile metadata (.npz), atomically."""
-        path = _check_out(out)
+        path = check_out_path("terrain output", out, EXPORT_FORMATS)
         if path.suffix.lower() == ".npz":
             arrays = dict(heights=self.heights, horizontal_scale=np.float64(self.horizontal_scale),
                           tile_size=np.float64(self.tile_size), origin=self.origin, tile_kind=self.tile_kind,
@@ -301,18 +300,9 @@ def check_level(level: int, num_levels: int) -> None:
         raise ConfigError(f"terrain level {level} is out of range; allowed: 0-{num_levels - 1}")
 
 
-def _check_out(out: str) -> Path:
-    path = Path(out)
-    if path.suffix.lower() not in EXPORT_FORMATS:
-        raise ConfigError(f"terrain output {out!r} has an unknown extension; allowed: {', '.join(EXPORT_FORMATS)}")
-    if not path.parent.resolve().is_dir():
-        raise ConfigError(f"terrain output {out!r}: folder {str(path.parent)!r} does not exist")
-    return path
-
-
 def export_terrain(preset: str, seed: int, out: str) -> None:
     """`legged-fault terrain`: generate a preset with the default sizes and write it to `out`."""
-    _check_out(out)  # before generating: a bad name fails at once
+    check_out_path("terrain output", out, EXPORT_FORMATS)  # before generating: a bad name fails at once
     Terrain(TerrainCfg(preset=preset, seed=seed)).export(out)
 
 
