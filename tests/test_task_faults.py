@@ -2,13 +2,15 @@
 motors, the fault vector f_t with and without an onset, multi-joint faults, the failure
 curriculum, and bad fault specs."""
 
+from types import SimpleNamespace
+
 import pytest
 import torch
 
 from legged_fault.config import ConfigError
 from legged_fault.envs.commands import parse_command
-from legged_fault.envs.faults import FailureCurriculum, FaultCfg, parse_scenario
-from legged_fault.envs.locomotion_env import FaultLocomotionEnv
+from legged_fault.envs.faults import FALL_DECAY, FailureCurriculum, FaultCfg, JointFaults, parse_scenario
+from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TerminationCfg
 from legged_fault.envs.robot import JOINT_NAMES
 from tests.task_helpers import force, hold_in_air, random_actions, task_cfg
 
@@ -192,6 +194,68 @@ def test_env_never_widens_when_the_threshold_is_not_passed():
         env.step(a)
     assert env.faults.curriculum.level == 0
     assert torch.equal(env.faults.curriculum.q_low, env.default_joint_pos)
+
+
+def _draw_counts(cur: FailureCurriculum, n: int, locked_probability: float) -> torch.Tensor:
+    """(12,) how often each joint is the faulty one in n fault draws of the curriculum's weights."""
+    cfg = FaultCfg(fault_probability=1.0, locked_probability=locked_probability,
+                   hard_fault_share=cur.cfg.hard_fault_share)
+    faults = JointFaults(cfg, SimpleNamespace(num_envs=n), torch.zeros(12),
+                         torch.tensor([[-1.0, 1.0]] * 12), torch.Generator().manual_seed(0))
+    faults.curriculum = cur
+    faults.sample(torch.arange(n))
+    assert ((faults.kind != 0).sum(1) == 1).all()
+    return (faults.kind != 0).sum(0).float()
+
+
+def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
+    cur, _, _ = _curriculum(hard_fault_share=0.5)
+    kind = torch.zeros(1200, 12, dtype=torch.long)
+    kind[torch.arange(1200), torch.arange(1200) % 12] = 1  # 100 locked episodes per joint
+    fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)  # FL calf: all fall; others: 10 of 100
+    cur.record(kind, fell)
+    rates = cur.fall_rates()
+    assert rates[0, 2].item() == pytest.approx(101 / 102) and rates[0, 0].item() == pytest.approx(11 / 102)
+    assert torch.equal(rates[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
+    weights = cur.joint_weights()
+    torch.testing.assert_close(weights.sum(1), torch.ones(2))
+    expected_fl_calf = 0.5 / 12 + 0.5 * (101 / 102) / (101 / 102 + 11 * 11 / 102)
+    assert weights[0, 2].item() == pytest.approx(expected_fl_calf)
+    n = 40_000
+    counts = _draw_counts(cur, n, locked_probability=1.0)
+    sigma = (n * weights[0] * (1 - weights[0])).sqrt()
+    assert ((counts - n * weights[0]).abs() < 4 * sigma).all()  # FL calf ~3.5x the others
+    # weakened draws follow their own (here uniform) weights
+    counts = _draw_counts(cur, n, locked_probability=0.0)
+    assert ((counts - n / 12).abs() < 4 * (n * (1 / 12) * (11 / 12)) ** 0.5).all()
+
+
+def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
+    cur, _, _ = _curriculum()
+    kind = torch.zeros(10, 12, dtype=torch.long)
+    kind[:, 4] = 2
+    cur.record(kind, torch.ones(10, dtype=torch.bool))
+    torch.testing.assert_close(cur.joint_weights(), torch.full((2, 12), 1 / 12))
+    cur.update(0.0, 0.03)
+    assert cur.episodes[1, 4].item() == pytest.approx(10 * FALL_DECAY)
+    assert cur.falls[1, 4].item() == pytest.approx(10 * FALL_DECAY)
+    again, _, _ = _curriculum()
+    again.load_state_dict(cur.state_dict())
+    assert torch.equal(again.falls, cur.falls) and torch.equal(again.episodes, cur.episodes)
+
+
+@pytest.mark.parametrize("max_tilt, falls", [(1.0, False), (1e-4, True)])
+def test_env_counts_the_falls_of_faulty_episodes_not_their_time_outs(max_tilt, falls):
+    # 0.1 s episodes: a standing robot times out after 5 steps; a tilt limit of 1e-4 rad ends them earlier,
+    # as the robot settles (at step 3)
+    cfg = task_cfg(8, episode_length=0.1, faults=FaultCfg(fault_probability=1.0),
+                   terminations=TerminationCfg(max_tilt=max_tilt))
+    env = FaultLocomotionEnv(cfg)
+    for _ in range(5):
+        env.step(torch.zeros(8, 12))
+    cur = env.faults.curriculum
+    assert cur.episodes.sum().item() == pytest.approx(8)  # every env ended one faulty episode
+    assert cur.falls.sum().item() == pytest.approx(8 if falls else 0)
 
 
 # --- bad input ---

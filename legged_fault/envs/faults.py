@@ -33,9 +33,12 @@ class FaultCfg:
     k_max: float = 0.25
     reward_threshold: float = 0.7  # fraction of the task reward's per-step maximum
     update_interval: int = 24  # policy steps between updates: one rsl-rl iteration at its default
+    # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
+    # rate instead of being uniform, so the faults the policy still falls with come more often
+    hard_fault_share: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("fault_probability", "locked_probability"):
+        for name in ("fault_probability", "locked_probability", "hard_fault_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"faults.{name} must be in [0, 1], got {getattr(self, name)}")
         if not 1 <= self.max_faulty_joints <= len(JOINT_NAMES):
@@ -101,8 +104,12 @@ def parse_scenario(specs: list[str], onset: float, joint_ranges: torch.Tensor) -
     return FaultScenario(faults, onset)
 
 
+FALL_DECAY = 0.95  # per curriculum update: the fall rates remember the last ~20 iterations
+
+
 class FailureCurriculum:
-    """The sampling ranges of q_cen (per joint) and k_tau, widened as the policy succeeds."""
+    """The sampling ranges of q_cen (per joint) and k_tau, widened as the policy succeeds, and the
+    weights of the faulty-joint draw per (kind, joint), from the falls of finished episodes."""
 
     def __init__(self, cfg: FaultCfg, default_pos: torch.Tensor, joint_ranges: torch.Tensor):
         self.cfg = cfg
@@ -112,9 +119,29 @@ class FailureCurriculum:
         self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
         self.k_low = torch.tensor(start)
         self.level = 0  # number of widenings so far
+        # decayed counts of finished episodes with each (locked, weakened) x joint fault, and of their falls
+        self.episodes, self.falls = torch.zeros(2, 12), torch.zeros(2, 12)
+
+    def record(self, kind: torch.Tensor, fell: torch.Tensor) -> None:
+        """Count finished episodes: (n, 12) fault kinds they ran with and (n,) whether they fell."""
+        faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float().cpu()  # (2, n, 12)
+        self.episodes += faulty.sum(1)
+        self.falls += (faulty * fell.float().cpu()[None, :, None]).sum(1)
+
+    def fall_rates(self) -> torch.Tensor:
+        """(2, 12) fall rate per (kind, joint), with one fall in two episodes as the prior."""
+        return (self.falls + 1.0) / (self.episodes + 2.0)
+
+    def joint_weights(self) -> torch.Tensor:
+        """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault."""
+        rates = self.fall_rates()
+        share = self.cfg.hard_fault_share
+        return (1.0 - share) / 12 + share * rates / rates.sum(1, keepdim=True)
 
     def update(self, task_reward_per_step: float, max_per_step: float) -> bool:
-        """Widen once if the finished episodes' task reward per step passed the threshold."""
+        """Age the fall counts; widen once if the finished episodes' task reward per step passed the threshold."""
+        self.episodes.mul_(FALL_DECAY)
+        self.falls.mul_(FALL_DECAY)
         if not self.cfg.curriculum or task_reward_per_step <= self.cfg.reward_threshold * max_per_step:
             return False
         self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
@@ -124,11 +151,14 @@ class FailureCurriculum:
         return True
 
     def state_dict(self) -> dict:
-        return {"q_low": self.q_low, "q_high": self.q_high, "k_low": self.k_low, "level": self.level}
+        return {"q_low": self.q_low, "q_high": self.q_high, "k_low": self.k_low, "level": self.level,
+                "episodes": self.episodes, "falls": self.falls}
 
     def load_state_dict(self, state: dict) -> None:
         self.q_low, self.q_high = state["q_low"].clone(), state["q_high"].clone()
         self.k_low, self.level = state["k_low"].clone(), int(state["level"])
+        if "falls" in state:  # checkpoints from before the weighted draw start it from the prior
+            self.episodes, self.falls = state["episodes"].clone(), state["falls"].clone()
 
 
 class JointFaults:
@@ -171,9 +201,13 @@ class JointFaults:
             u = lambda *shape: torch.rand(*shape, device=dev, generator=self._gen)  # noqa: E731
             faulty = u(n) < cfg.fault_probability
             count = 1 + (u(n) * cfg.max_faulty_joints).long().clamp(max=cfg.max_faulty_joints - 1)
-            rank = u(n, 12).argsort(dim=1).argsort(dim=1)  # a random permutation's ranks per env
-            chosen = faulty[:, None] & (rank < count[:, None])
+            race = -torch.log1p(-u(n, 12))  # Exp(1) per joint
             locked = u(n, 12) < cfg.locked_probability
+            weights = cur.joint_weights().to(dev)
+            # exponential race: the joints with the smallest Exp(1) / weight fail, which draws them
+            # without replacement in proportion to their weights (uniform weights: a random permutation)
+            rank = (race / torch.where(locked, weights[0], weights[1])).argsort(dim=1).argsort(dim=1)
+            chosen = faulty[:, None] & (rank < count[:, None])
             kind[chosen & locked] = LOCKED
             kind[chosen & ~locked] = WEAKENED
             q_low, q_high = cur.q_low.to(dev), cur.q_high.to(dev)

@@ -312,6 +312,8 @@ class FaultLocomotionEnv(VecEnv):
             commanded = self.commands.command[env_ids, :2].norm(dim=1) * self.episode_length_buf[env_ids] * self.dt
             if not self.terrain.is_flat:
                 self.curriculum.update(env_ids, walked, commanded)
+            fell = self.episode_length_buf[env_ids] < self.max_episode_length  # ended before its time-out
+            self.faults.curriculum.record(self.faults.kind[env_ids], fell)
         origin = self.curriculum.origins(env_ids)
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
         qpos, qvel = self.sim.standing_state(n)
@@ -348,6 +350,8 @@ class FaultLocomotionEnv(VecEnv):
         log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
         log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
+        rates = cur.fall_rates()
+        log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
         log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
         cmd = self.commands.command[env_ids, :2]
         log["Episode/lin_vel_error"] = (cmd - self.base_lin_vel[env_ids, :2]).norm(dim=1).mean()
