@@ -124,9 +124,9 @@ class FailureCurriculum:
 
     def record(self, kind: torch.Tensor, fell: torch.Tensor) -> None:
         """Count finished episodes: (n, 12) fault kinds they ran with and (n,) whether they fell."""
-        faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float().cpu()  # (2, n, 12)
-        self.episodes += faulty.sum(1)
-        self.falls += (faulty * fell.float().cpu()[None, :, None]).sum(1)
+        faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
+        self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
+        self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
 
     def fall_rates(self) -> torch.Tensor:
         """(2, 12) fall rate per (kind, joint), with one fall in two episodes as the prior."""
