@@ -103,6 +103,8 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     cfg.task.observations.history_length = history_length(cfg.variant, cfg.task.observations.history_length)
     torch.manual_seed(cfg.seed + rank)
     env = FaultLocomotionEnv(cfg.task)
+    if cfg.algorithm.mirror_augmentation:
+        env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)
         (log_dir / "config.yaml").write_text(yaml.safe_dump(to_plain(cfg), sort_keys=False))

@@ -253,7 +253,7 @@ def test_task_kinematics_match_mujoco_and_the_scan_reads_the_terrain_under_the_t
         obs, *_ = env.step(a)
     qpos, qvel = env.sim.qpos.numpy(), env.sim.qvel.numpy()
     foot_pos = env.sim.foot_pos.numpy()
-    points = env._scan_points.double().numpy()
+    points = env.scan_points.double().numpy()
     expected_scan = []
     for i in range(6):
         rot = np.empty(9)

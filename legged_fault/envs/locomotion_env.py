@@ -10,6 +10,7 @@ v_t, f_t, d_t, height scan), and the estimator targets `base_lin_vel` (body fram
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import torch
 from rsl_rl.env import VecEnv
@@ -24,6 +25,7 @@ from legged_fault.envs.math_utils import rotation_matrix, yaw_quat
 from legged_fault.envs.observations import History, ObservationCfg, ObservationGroup
 from legged_fault.envs.rewards import TASK_TERMS, RewardCfg
 from legged_fault.envs.simulator import PhysicsRandomizationCfg, SimCfg, make_simulator
+from legged_fault.envs.symmetry import ColumnMirror, TaskMirror, joints, legs, vector
 from legged_fault.envs.terrain import Terrain, TerrainCfg
 from legged_fault.envs.terrain_curriculum import TerrainCurriculum
 
@@ -102,7 +104,7 @@ class FaultLocomotionEnv(VecEnv):
         self.commands = VelocityCommands(cfg.commands, n, dev, self._gen)
         self.faults = JointFaults(cfg.faults, self.sim, self.default_joint_pos, self.joint_ranges, self._gen)
         self.pushes = Pushes(cfg.pushes, n, dev, self._gen)
-        self._scan_points = obs_terms.scan_grid(cfg.observations, dev)
+        self.scan_points = obs_terms.scan_grid(cfg.observations, dev)
         self._point_map = self._scan_point_map()
         self._cos_max_tilt = float(torch.cos(torch.tensor(cfg.terminations.max_tilt)))
         self.reward_names = list(cfg.rewards.terms)
@@ -149,7 +151,7 @@ class FaultLocomotionEnv(VecEnv):
         place = torch.cat([heading.cos()[:, None], heading.sin()[:, None], base_pos[:, :2],
                            foot_pos[..., :2].flatten(1)], 1)
         points = place.mm(self._point_map)
-        p = self._scan_points.shape[0]
+        p = self.scan_points.shape[0]
         scan = self.terrain.sample_at_xy(points[:, :p], points[:, p : 2 * p])
         # the feet and the trunk on the exact surface (the rewards use them)
         heights = self.terrain.height_at_xy(points[:, 2 * p : 2 * p + 5], points[:, 2 * p + 5 :])
@@ -168,7 +170,7 @@ class FaultLocomotionEnv(VecEnv):
     def _scan_point_map(self) -> torch.Tensor:
         """(12, 2 P + 10): [cos, sin, base x, base y, foot x, y x 4] -> x, y of the P scan points,
         then x, y of the 4 feet and the trunk."""
-        px, py = self._scan_points[:, 0], self._scan_points[:, 1]
+        px, py = self.scan_points[:, 0], self.scan_points[:, 1]
         p = len(px)
         m = torch.zeros(12, 2 * p + 10, device=self.device)
         scan_x, scan_y, extra_x, extra_y = m[:, :p], m[:, p : 2 * p], m[:, 2 * p : 2 * p + 5], m[:, 2 * p + 5 :]
@@ -269,6 +271,15 @@ class FaultLocomotionEnv(VecEnv):
             "base_lin_vel": self.base_lin_vel[every].clone(),
             "fault": self.faults.vector[every],
         }
+
+    @cached_property
+    def mirror(self) -> TaskMirror:
+        """Every observation group and the actions under the left-right mirror (envs/symmetry.py)."""
+        policy = self._policy_obs.mirror(self)
+        obs = {"policy": policy, "history": ColumnMirror.concat([policy] * self.cfg.observations.history_length),
+               "privileged": ColumnMirror.concat([policy, self._privileged_obs.mirror(self)]),
+               "base_lin_vel": vector(self), "fault": legs(self)}
+        return TaskMirror(obs, joints(self))
 
     def _groups(self, observed: dict[str, torch.Tensor]) -> TensorDict:
         groups = {

@@ -13,6 +13,8 @@ from typing import Callable
 import torch
 
 from legged_fault.config import ConfigError
+from legged_fault.envs import symmetry
+from legged_fault.envs.symmetry import ColumnMirror
 
 
 def base_ang_vel(env) -> torch.Tensor:
@@ -62,27 +64,29 @@ class ObsTerm:
     scale: float | tuple[float, ...] = 1.0
     noise: float = 0.0  # uniform +-noise in the term's own units, before scaling
     clip: float | None = None
+    # how the term maps under the left-right mirror (a function of envs/symmetry.py); None: it has none
+    mirror: Callable[[object], ColumnMirror] | None = None
 
 
 def policy_terms() -> dict[str, ObsTerm]:
     """o_t of paper eq. (1): 45 values."""
     return {
-        "base_ang_vel": ObsTerm(base_ang_vel, 0.25, noise=0.2),
-        "projected_gravity": ObsTerm(projected_gravity, 1.0, noise=0.05),
-        "command": ObsTerm(velocity_command, (2.0, 2.0, 0.25)),
-        "joint_pos": ObsTerm(joint_pos_rel, 1.0, noise=0.01),
-        "joint_vel": ObsTerm(joint_vel, 0.05, noise=1.5),
-        "last_action": ObsTerm(last_action, 1.0),
+        "base_ang_vel": ObsTerm(base_ang_vel, 0.25, noise=0.2, mirror=symmetry.axial),
+        "projected_gravity": ObsTerm(projected_gravity, 1.0, noise=0.05, mirror=symmetry.vector),
+        "command": ObsTerm(velocity_command, (2.0, 2.0, 0.25), mirror=symmetry.command),
+        "joint_pos": ObsTerm(joint_pos_rel, 1.0, noise=0.01, mirror=symmetry.joints),
+        "joint_vel": ObsTerm(joint_vel, 0.05, noise=1.5, mirror=symmetry.joints),
+        "last_action": ObsTerm(last_action, 1.0, mirror=symmetry.joints),
     }
 
 
 def privileged_terms() -> dict[str, ObsTerm]:
     """What the critic sees beyond a clean o_t (paper eq. 2): v_t, f_t, d_t, h_t."""
     return {
-        "base_lin_vel": ObsTerm(base_lin_vel, 2.0),
-        "fault": ObsTerm(fault_vector, 1.0),
-        "push_force": ObsTerm(push_force, 0.01),  # N -> about unit scale at the 60 N default
-        "height_scan": ObsTerm(height_scan, 5.0, clip=1.0),
+        "base_lin_vel": ObsTerm(base_lin_vel, 2.0, mirror=symmetry.vector),
+        "fault": ObsTerm(fault_vector, 1.0, mirror=symmetry.legs),
+        "push_force": ObsTerm(push_force, 0.01, mirror=symmetry.vector),  # N -> about unit scale at the 60 N default
+        "height_scan": ObsTerm(height_scan, 5.0, clip=1.0, mirror=symmetry.scan),
     }
 
 
@@ -110,8 +114,8 @@ class ObservationGroup:
     (a few tensor ops per step instead of several per term)."""
 
     def __init__(self, terms: dict[str, ObsTerm], env, noise_level: float):
-        self.terms = list(terms.values())
-        dims = [term.func(env).shape[1] for term in self.terms]
+        self.names, self.terms = list(terms), list(terms.values())
+        self.dims = dims = [term.func(env).shape[1] for term in self.terms]
         device = env.device
 
         def columns(values) -> torch.Tensor:
@@ -127,6 +131,18 @@ class ObservationGroup:
         if any(c is not None for c in clips):
             limit = columns([float("inf") if c is None else c for c in clips])
             self.clip = (-limit, limit)
+
+    def mirror(self, env) -> ColumnMirror:
+        """The group's columns under the left-right mirror."""
+        missing = [name for name, term in zip(self.names, self.terms) if term.mirror is None]
+        if missing:
+            raise ConfigError(f"observation terms {missing} name no ObsTerm.mirror; the mirror augmentation "
+                              f"needs one per term (see legged_fault/envs/symmetry.py)")
+        parts = [term.mirror(env) for term in self.terms]
+        for name, part, dim in zip(self.names, parts, self.dims):
+            if len(part.perm) != dim:
+                raise ConfigError(f"observation term {name!r} has {dim} columns, its mirror maps {len(part.perm)}")
+        return ColumnMirror.concat(parts)
 
     def __call__(self, env, rows: torch.Tensor | None = None,
                  generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:

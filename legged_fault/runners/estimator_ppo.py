@@ -2,9 +2,10 @@
 
 PPO's own update runs first, on features the rollout also saw (so its ratio starts at 1 for
 every minibatch); then the estimator trains on the same stored batch, with its own optimizer,
-for the same epochs and minibatches. The reconstruction target o_{t+1} is stored beside o_t
-as the group `next_policy`: the env's `terminal_obs`, which is the observation that followed
-o_t in the same env (the terminal one where the env reset).
+for the same epochs and minibatches (with their mirror images where PPO's have them, see
+runners/mirror.py). The reconstruction target o_{t+1} is stored beside o_t as the group
+`next_policy`: the env's `terminal_obs`, which is the observation that followed o_t in the same
+env (the terminal one where the env reset).
 """
 
 from __future__ import annotations
@@ -13,18 +14,16 @@ from itertools import chain
 
 import torch
 import torch.nn as nn
-from rsl_rl.algorithms import PPO
 from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
 from tensordict import TensorDict
 
 from legged_fault.evaluation.metrics import fault_metrics
 from legged_fault.modules.actors import EstimatorActor
 from legged_fault.modules.femnet import Targets
+from legged_fault.runners.mirror import NEXT_OBS, MirrorPPO
 
-NEXT_OBS = "next_policy"
 
-
-class EstimatorPPO(PPO):
+class EstimatorPPO(MirrorPPO):
     actor: EstimatorActor
 
     def __init__(self, actor: EstimatorActor, critic, storage, estimator_learning_rate: float = 1e-3,
@@ -62,6 +61,8 @@ class EstimatorPPO(PPO):
         actor, estimator = self._raw_actor, self._raw_actor.estimator
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
             obs = batch.observations
+            if self.symmetry:  # the estimator learns from the mirrored histories too
+                obs, _ = self.symmetry.data_augmentation_func(env=self.symmetry.env, obs=obs)
             est = actor.estimate(obs)
             targets = Targets(obs["base_lin_vel"], obs["fault"], actor.obs_normalizer(obs[NEXT_OBS]))
             parts = estimator.losses(est, targets)

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 from legged_fault.config import ConfigError
+from legged_fault.runners.mirror import symmetry_cfg
 
 VARIANTS = ("dreamflex", "no_fault_vector", "no_modulation", "oracle", "ftnet", "kim")
 FTNET_HISTORY = 50  # observations the FT-Net adaptor reads
@@ -64,6 +65,9 @@ class ModelCfg:
 class AlgorithmCfg:
     num_steps_per_env: int = 24
     save_interval: int = 50
+    # append the left-right mirrored samples to every PPO (and estimator) minibatch (runners/mirror.py);
+    # off in the paper; not for the distilled `kim` student
+    mirror_augmentation: bool = False
     ppo: PPOCfg = field(default_factory=PPOCfg)
     estimator: EstimatorCfg = field(default_factory=EstimatorCfg)
     model: ModelCfg = field(default_factory=ModelCfg)
@@ -115,6 +119,10 @@ def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl") -> dict:
                                  "bootstrap_iterations": est.bootstrap_iterations}
     elif variant == "oracle" or phase == "teacher":
         obs_groups["actor"] = ["policy", "privileged"]
+    if cfg.mirror_augmentation:
+        algorithm["symmetry_cfg"] = symmetry_cfg()
+        if algorithm["class_name"] == "rsl_rl.algorithms:PPO":
+            algorithm["class_name"] = "legged_fault.runners.mirror:MirrorPPO"
     result = {"num_steps_per_env": cfg.num_steps_per_env, "save_interval": cfg.save_interval,
               "obs_groups": obs_groups, "actor": actor, "critic": critic, "algorithm": algorithm,
               "logger": "tensorboard"}

@@ -1,0 +1,49 @@
+"""PPO's symmetry augmentation for our env: rsl-rl's Symmetry extension calls `augment` on every
+minibatch and appends the left-right mirrored samples (envs/symmetry.py) to it."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from rsl_rl.algorithms import PPO
+from rsl_rl.extensions import Symmetry
+from tensordict import TensorDict
+
+NEXT_OBS = "next_policy"  # o_{t+1}, laid out as o_t: EstimatorPPO's reconstruction target
+
+
+def augment(env, obs: TensorDict | None = None, actions: torch.Tensor | None = None):
+    """(obs, actions) -> ([obs; mirrored obs], [actions; mirrored actions]); either may be None."""
+    mirror = env.mirror
+    if obs is not None:
+        groups = {key: mirror.obs["policy" if key == NEXT_OBS else key](value) for key, value in obs.items()}
+        obs = torch.cat([obs, TensorDict(groups, batch_size=obs.batch_size, device=obs.device)])
+    if actions is not None:
+        actions = torch.cat([actions, mirror.actions(actions)])
+    return obs, actions
+
+
+def symmetry_cfg() -> dict:
+    """rsl-rl's `symmetry_cfg`: mirrored samples join the PPO loss (no separate mirror loss)."""
+    return {"use_data_augmentation": True, "use_mirror_loss": False,
+            "data_augmentation_func": "legged_fault.runners.mirror:augment"}
+
+
+class _LoggedGap(Symmetry):
+    """The logged gap |pi(mirrored o) - mirrored pi(o)|^2 read off the update's own forward pass over
+    the doubled batch (rsl-rl's runs the actor over it once more, for the log alone)."""
+
+    def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
+        mean, n = actor.output_mean.detach(), original_batch_size
+        return F.mse_loss(mean[n:], self.env.mirror.actions(mean[:n]))
+
+
+class MirrorPPO(PPO):
+    """rsl-rl's PPO; with `symmetry_cfg` (data augmentation only) it logs the mirror gap for free."""
+
+    def __init__(self, actor, critic, storage, symmetry_cfg: dict | None = None, **ppo_cfg) -> None:
+        super().__init__(actor, critic, storage, symmetry_cfg=symmetry_cfg, **ppo_cfg)
+        if symmetry_cfg:
+            if symmetry_cfg.get("use_mirror_loss") or not symmetry_cfg.get("use_data_augmentation"):
+                raise ValueError("MirrorPPO supports the data augmentation alone (no mirror loss)")
+            self.symmetry = _LoggedGap(**symmetry_cfg)
