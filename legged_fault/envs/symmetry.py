@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import torch
 
 from legged_fault.config import ConfigError
-from legged_fault.envs.robot import JOINT_KINDS, LEGS
+from legged_fault.envs.robot import JOINT_NAMES, joint_index
 
 
 @dataclass
@@ -63,20 +63,20 @@ _MIRROR_LEG = {"FL": "FR", "FR": "FL", "RL": "RR", "RR": "RL"}
 
 
 def _leg_perm() -> list[int]:
-    k = len(JOINT_KINDS)
-    return [LEGS.index(_MIRROR_LEG[leg]) * k + j for leg in LEGS for j in range(k)]
+    """Each joint's column in the mirror: the same joint of the other side's leg."""
+    return [joint_index(f"{_MIRROR_LEG[name[:2]]}{name[2:]}") for name in JOINT_NAMES]
 
 
 def legs(env) -> ColumnMirror:
     """A per-joint flag (the fault vector): the left and right legs swap."""
-    return ColumnMirror.of(_leg_perm(), [1.0] * 12, env.device)
+    return ColumnMirror.of(_leg_perm(), [1.0] * len(JOINT_NAMES), env.device)
 
 
 def joints(env) -> ColumnMirror:
     """Joint angles, velocities and actions relative to the default pose: the legs swap and the hip
     (abduction) angles change sign; thigh and calf axes point along y and keep theirs."""
     perm = _leg_perm()
-    sign = [-1.0 if JOINT_KINDS[i % 3] == "hip" else 1.0 for i in range(12)]
+    sign = [-1.0 if name.endswith("_hip") else 1.0 for name in JOINT_NAMES]
     default = env.default_joint_pos.cpu()
     mirrored = default[perm] * torch.tensor(sign)
     if not torch.allclose(mirrored, default, atol=1e-6):
@@ -93,4 +93,3 @@ def scan(env) -> ColumnMirror:
     if dist.max() > 1e-5:
         raise ConfigError("the mirror needs a height-scan grid symmetric in y (observations.scan_y = (-a, a, n))")
     return ColumnMirror.of(perm.tolist(), [1.0] * len(perm), env.device)
-
