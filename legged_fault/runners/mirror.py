@@ -39,7 +39,8 @@ class _LoggedGap(Symmetry):
 
 
 class MirrorPPO(PPO):
-    """rsl-rl's PPO; with `symmetry_cfg` (data augmentation only) it logs the mirror gap for free."""
+    """rsl-rl's PPO (every variant's, and EstimatorPPO's base); with `symmetry_cfg` (data
+    augmentation only) it logs the mirror gap for free."""
 
     def __init__(self, actor, critic, storage, symmetry_cfg: dict | None = None, **ppo_cfg) -> None:
         super().__init__(actor, critic, storage, symmetry_cfg=symmetry_cfg, **ppo_cfg)

@@ -100,7 +100,7 @@ def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl") -> dict:
     m, est = cfg.model, cfg.estimator
     critic = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.critic_hidden_dims, False)}
     actor: dict = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.actor_hidden_dims, True)}
-    algorithm = {"class_name": "rsl_rl.algorithms:PPO", **asdict(cfg.ppo)}
+    algorithm = {"class_name": "legged_fault.runners.mirror:MirrorPPO", **asdict(cfg.ppo)}
     obs_groups = {"actor": ["policy"], "critic": ["privileged"]}
     femnet = {"class_name": "legged_fault.modules.femnet:FEMNet", "latent_dim": est.latent_dim,
               "encoder_dims": list(est.encoder_dims), "decoder_dims": list(est.decoder_dims),
@@ -121,8 +121,6 @@ def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl") -> dict:
         obs_groups["actor"] = ["policy", "privileged"]
     if cfg.mirror_augmentation:
         algorithm["symmetry_cfg"] = symmetry_cfg()
-        if algorithm["class_name"] == "rsl_rl.algorithms:PPO":
-            algorithm["class_name"] = "legged_fault.runners.mirror:MirrorPPO"
     result = {"num_steps_per_env": cfg.num_steps_per_env, "save_interval": cfg.save_interval,
               "obs_groups": obs_groups, "actor": actor, "critic": critic, "algorithm": algorithm,
               "logger": "tensorboard"}
