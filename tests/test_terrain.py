@@ -45,7 +45,7 @@ def test_default_curriculum_grid():
     start = time.perf_counter()
     terrain = Terrain(TerrainCfg())
     assert time.perf_counter() - start < 20  # ~0.3 s here: seconds, not minutes
-    assert terrain.heights.shape == (10 * 160 + 2 * 100 + 1, 20 * 160 + 2 * 100 + 1)
+    assert terrain.heights.shape == (10 * 160 + 2 * 500 + 1, 20 * 160 + 2 * 500 + 1)
     assert terrain.heights.dtype == np.float32
     kinds, counts = np.unique(terrain.tile_kind[0], return_counts=True)
     assert dict(zip(kinds, counts)) == {"smooth": 3, "rough": 3, "discrete": 4, "stairs": 5, "fractal": 5}
@@ -56,7 +56,7 @@ def test_default_curriculum_grid():
     # The spawn height is the terrain's height at the tile centre; the border is flat ground.
     centres = torch.tensor(terrain.tile_center, dtype=torch.float64)
     np.testing.assert_allclose(terrain.height_at(centres).numpy(), terrain.tile_origin[..., 2], atol=1e-6)
-    assert not terrain.heights[:100].any() and not terrain.heights[:, -100:].any()
+    assert not terrain.heights[:500].any() and not terrain.heights[:, -500:].any()
 
 
 def test_proportions_assign_columns_and_accept_a_dict():
@@ -245,6 +245,15 @@ def test_go1_rests_on_every_difficulty_zero_platform():
         assert np.abs(data.qvel[:3]).max() < 0.05, kind  # at rest
 
 
+def test_the_default_border_outlasts_an_episode_walked_straight_off_an_edge_tile():
+    from legged_fault.envs.locomotion_env import TaskCfg
+
+    task = TaskCfg()
+    fastest = np.hypot(task.commands.lin_vel_x[1], task.commands.lin_vel_y[1])  # m/s
+    reach = task.terrain.tile_size / 2 + task.terrain.border  # from an edge tile's centre to the heightfield's end
+    assert reach >= fastest * task.episode_length  # walking off it is falling off the world
+
+
 def test_flat_preset_is_a_plane():
     terrain = Terrain(TerrainCfg(preset="flat", num_levels=2, num_columns=3))
     assert terrain.is_flat
@@ -254,7 +263,7 @@ def test_flat_preset_is_a_plane():
     assert torch.equal(terrain.height_at(xy), torch.zeros(4, 7))
     assert (terrain.tile_origin[..., 2] == 0).all() and terrain.tile_origin.shape == (2, 3, 3)
     mesh = terrain.to_trimesh()
-    np.testing.assert_allclose(mesh.bounds[:, :2], [[-5.0, -5.0], [3 * 8 + 5.0, 2 * 8 + 5.0]])
+    np.testing.assert_allclose(mesh.bounds[:, :2], [[-25.0, -25.0], [3 * 8 + 25.0, 2 * 8 + 25.0]])
 
 
 # ---------------------------------------------------------------- mesh and export
@@ -283,7 +292,7 @@ def test_mesh_of_a_region_and_with_a_stride(mixed):
     assert len(coarse.vertices) == 5 * 3
     np.testing.assert_allclose(coarse.vertices[:, 2], mixed.heights[40:51:5, 40:61:5].ravel())
     flat = Terrain(TerrainCfg(preset="flat", num_levels=2, num_columns=3)).to_trimesh((-100.0, 1.0, 2.0, 3.0))
-    np.testing.assert_allclose(flat.bounds[:, :2], [[-5.0, 1.0], [2.0, 3.0]])  # clipped to the grid
+    np.testing.assert_allclose(flat.bounds[:, :2], [[-25.0, 1.0], [2.0, 3.0]])  # clipped to the grid
 
 
 def test_npz_export_layout(mixed, tmp_path):

@@ -36,7 +36,9 @@ class TerrainCfg:
     num_columns: int = 20
     # Column share of each kind, in the order smooth, rough, discrete, stairs, fractal (or a dict by name).
     proportions: tuple[float, ...] | dict[str, float] = (0.15, 0.15, 0.2, 0.25, 0.25)
-    border: float = 5.0  # m of flat ground around the grid
+    # m of flat ground around the grid (legged_gym's 25): an episode at 1 m/s covers 20 m, and a robot
+    # that walks off the heightfield falls off the world (at 5 m, a quarter of the trained policy's falls)
+    border: float = 25.0
     platform_size: float = 2.0  # m, the flat square at each tile's centre where robots spawn
     seed: int = 0
     kinds: KindParams = field(default_factory=KindParams)
