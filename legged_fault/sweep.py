@@ -24,7 +24,7 @@ from legged_fault.tb_logs import read_scalars
 from legged_fault.train import checkpoints, experiment_path, load_experiment, train
 
 METRICS = {
-    "lin_vel_error": "Episode/lin_vel_error",  # m/s, |c_xy - v_xy| at episode ends
+    "lin_vel_error": "Episode/lin_vel_error",  # m/s, |c_xy - v_xy| averaged over each finished episode
     "track_lin_vel": "Episode_Reward/track_lin_vel",
     "terrain_level": "Curriculum/terrain_level",
     "mean_reward": "Train/mean_reward",

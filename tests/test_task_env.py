@@ -145,6 +145,20 @@ def test_timeouts_are_flagged_as_time_outs():
         assert key in log
 
 
+def test_logged_tracking_error_is_the_episode_mean_not_the_last_step():
+    env = FaultLocomotionEnv(task_cfg(3, episode_length=0.2, auto_reset=False))  # the end state stays readable
+    env.commands.fix((1.0, 0.5, 0.0))
+    errors = []
+    for a in random_actions(10, 3):  # the robots stumble about: the error differs from step to step
+        _, _, dones, _ = env.step(a)
+        errors.append((env.commands.command[:, :2] - env.base_lin_vel[:, :2]).norm(dim=1))
+    assert dones.all()
+    per_step = torch.stack(errors)  # (10, 3): all three episodes time out after the 10th step
+    logged = float(env.reset_envs(torch.arange(3))["Episode/lin_vel_error"])
+    assert logged == pytest.approx(float(per_step.mean()), rel=1e-5)
+    assert abs(logged - float(per_step[-1].mean())) > 1e-3
+
+
 def test_without_auto_reset_done_envs_are_left_alone():
     cfg = task_cfg(4, episode_length=0.1, auto_reset=False)
     env = FaultLocomotionEnv(cfg)

@@ -120,6 +120,7 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_length_buf = zeros(dtype=torch.long)
         self.spawn_xy = zeros(2)
         self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
+        self.episode_lin_vel_error = zeros()  # sum over the episode's steps of |c_xy - v_xy|, m/s
         self._finished_task_reward, self._finished_episodes, self._unstable_resets = 0.0, 0, 0
         self._steps = 0
         self._inference = False  # whether the last step ran under torch.inference_mode (see reset_envs)
@@ -229,6 +230,7 @@ class FaultLocomotionEnv(VecEnv):
         self.commands.update(self.dt)
         contact_filt = self._update_contacts()
         rewards = self._rewards()
+        self.episode_lin_vel_error += (self.commands.command[:, :2] - self.base_lin_vel[:, :2]).norm(dim=1)
         self.feet_air_time = self.feet_air_time * ~contact_filt
 
         time_outs = self.episode_length_buf >= self.max_episode_length
@@ -340,6 +342,7 @@ class FaultLocomotionEnv(VecEnv):
         self.last_contacts[env_ids] = False
         self.episode_length_buf[env_ids] = 0
         self.episode_sums[env_ids] = 0.0
+        self.episode_lin_vel_error[env_ids] = 0.0
         self.commands.resample(env_ids)
         self.pushes.reset(env_ids)
         self.sim.set_push_force(self.pushes.force)
@@ -364,8 +367,7 @@ class FaultLocomotionEnv(VecEnv):
         rates = cur.fall_rates()
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
         log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
-        cmd = self.commands.command[env_ids, :2]
-        log["Episode/lin_vel_error"] = (cmd - self.base_lin_vel[env_ids, :2]).norm(dim=1).mean()
+        log["Episode/lin_vel_error"] = (self.episode_lin_vel_error[env_ids] / length).mean()  # per-step mean
         self._unstable_resets = 0
         return log
 
