@@ -33,7 +33,10 @@ def check_out_path(name: str, out: str, suffixes: tuple[str, ...]) -> Path:
 
 
 def field_names(cfg: Any) -> list[str]:
-    return [f.name for f in dataclasses.fields(cfg)]
+    """A config node's keys: a dataclass's fields, or a dict's keys (reward terms, their params)."""
+    if isinstance(cfg, dict):
+        return [str(k) for k in cfg]
+    return [f.name for f in dataclasses.fields(cfg)] if dataclasses.is_dataclass(cfg) else []
 
 
 def _parse(text: str, current: Any) -> Any:
@@ -67,12 +70,16 @@ def override(cfg: Any, key: str, value: Any) -> None:
         allowed = field_names(node)
         if part not in allowed:
             where = ".".join(path[:i]) or type(cfg).__name__
-            raise ConfigError(f"unknown config key {key!r}: {where} has {', '.join(allowed)}")
+            raise ConfigError(f"unknown config key {key!r}: {where} has {', '.join(allowed) or 'no keys'}")
         if part != last or i < len(path):
-            node = getattr(node, part)
-    current = getattr(node, last)
-    if dataclasses.is_dataclass(current):
+            node = node[part] if isinstance(node, dict) else getattr(node, part)
+    current = node[last] if isinstance(node, dict) else getattr(node, last)
+    if dataclasses.is_dataclass(current) or isinstance(current, dict):
         raise ConfigError(f"config key {key!r} is a group: set one of {', '.join(field_names(current))}")
+    if callable(current):
+        if value == to_plain(current):  # a run's config.yaml names the function it already is
+            return
+        raise ConfigError(f"config key {key!r} is a function ({to_plain(current)}); set its weight or params instead")
     if isinstance(current, tuple) and isinstance(value, list):  # from YAML
         value = tuple(value)
     if isinstance(value, str) and not isinstance(current, str):
@@ -80,7 +87,13 @@ def override(cfg: Any, key: str, value: Any) -> None:
             value = _parse(value, current)
         except ConfigError as exc:
             raise ConfigError(f"{key}: {exc}") from None
-    setattr(node, last, value)
+    if isinstance(node, dict):
+        node[last] = value
+    elif value != current:
+        try:
+            setattr(node, last, value)
+        except dataclasses.FrozenInstanceError:
+            raise ConfigError(f"config key {key!r} is fixed (it is part of {type(node).__name__})") from None
 
 
 def apply_overrides(cfg: Any, pairs: list[str] | dict[str, Any]) -> Any:

@@ -6,6 +6,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
+from legged_fault.config import ConfigError, apply_overrides
 from legged_fault.envs import rewards as R
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from tests.task_helpers import random_actions, task_cfg
@@ -172,6 +173,23 @@ def test_foot_clearance_at_the_desired_height_is_zero_even_while_swinging():
     assert torch.allclose(R.foot_clearance(env), torch.zeros(2), atol=1e-12)
     env.foot_height[:, 0] = 0.08  # terrain-relative variant, same zero point
     assert torch.equal(R.foot_clearance(env, terrain_relative=True), torch.zeros(2))
+
+
+def test_a_terms_weight_and_params_are_set_by_dotted_overrides():
+    cfg = apply_overrides(TaskCfg(), ["rewards.terms.foot_clearance.weight=-10",
+                                      "rewards.terms.foot_clearance.params.terrain_relative=true"])
+    term = cfg.rewards.terms["foot_clearance"]
+    assert term.weight == -10.0 and term.params == {"height": 0.08, "terrain_relative": True}
+    assert R.default_terms()["foot_clearance"] == R.RewardTerm(R.foot_clearance, -0.5, {"height": 0.08})
+    env = state(command=(0.5, 0.0, 0.0))
+    env.foot_vel[:, 0, 0] = 1.0  # the FL foot drags along the ground at 1 m/s: 8 cm under the target
+    torch.testing.assert_close(term.func(env, **term.params), torch.full((2,), 0.08**2))
+    for bad, words in [("rewards.terms.foot_clearence.weight=-1", "foot_clearance"),
+                       ("rewards.terms.foot_clearance.params.hieght=0.1", "height, terrain_relative"),
+                       ("rewards.terms.foot_clearance.func=x", "set its weight or params"),
+                       ("rewards.terms.foot_clearance.weight=big", "expected a number")]:
+        with pytest.raises(ConfigError, match=words):
+            apply_overrides(TaskCfg(), [bad])
 
 
 def _recording(terms: dict[str, R.RewardTerm], seen: dict[str, torch.Tensor]) -> dict[str, R.RewardTerm]:

@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 
 from legged_fault import cli
-from legged_fault.config import ConfigError
+from legged_fault.config import ConfigError, to_plain
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv
 from legged_fault.modules.femnet import FEMNet, Targets
 from legged_fault.runners.estimator_ppo import NEXT_OBS, EstimatorPPO, fault_metrics
@@ -144,6 +144,8 @@ def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
     assert [p.name for p in finals] == ["model_1.pt"] * len(phases(variant))
     run = tmp_path / variant
     assert (run / "config.yaml").is_file() and "legged_fault" in (run / "version.txt").read_text()
+    # the resolved config is an experiment file of its own: it gives back this run's config
+    assert to_plain(load_experiment(str(run / "config.yaml"))) == to_plain(cfg)
     assert list(run.glob("events.out.tfevents*"))
     again = train(small_cfg(tmp_path, variant), resume=True)
     assert [p.name for p in again] == ["model_3.pt"] * len(phases(variant))

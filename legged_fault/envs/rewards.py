@@ -7,6 +7,7 @@ sum_i w_i r_i dt.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -106,11 +107,16 @@ def faulty_leg_contact(env, threshold: float = 1.0) -> torch.Tensor:
     return ((env.foot_force > threshold) & ~env.normal_legs).any(1).float()
 
 
-@dataclass(frozen=True)
-class RewardTerm:
+@dataclass
+class RewardTerm:  # mutable: `--set rewards.terms.<name>.weight=W` (or `.params.<p>=V`) sets it in place
     func: Callable[..., torch.Tensor]
     weight: float
     params: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # every keyword of the function, at its default unless given: seen in config.yaml, settable
+        defaults = {k: p.default for k, p in inspect.signature(self.func).parameters.items() if p.default is not p.empty}
+        self.params = defaults | self.params
 
 
 TASK_TERMS = ("track_lin_vel", "track_yaw_rate")
