@@ -62,6 +62,10 @@ def _parse(text: str, current: Any) -> Any:
     return text
 
 
+def _child(node: Any, key: str) -> Any:
+    return node[key] if isinstance(node, dict) else getattr(node, key)
+
+
 def override(cfg: Any, key: str, value: Any) -> None:
     """Set a dotted field (`randomization.foot_friction`) of a nested dataclass config."""
     *path, last = key.split(".")
@@ -71,9 +75,9 @@ def override(cfg: Any, key: str, value: Any) -> None:
         if part not in allowed:
             where = ".".join(path[:i]) or type(cfg).__name__
             raise ConfigError(f"unknown config key {key!r}: {where} has {', '.join(allowed) or 'no keys'}")
-        if part != last or i < len(path):
-            node = node[part] if isinstance(node, dict) else getattr(node, part)
-    current = node[last] if isinstance(node, dict) else getattr(node, last)
+        if i < len(path):
+            node = _child(node, part)
+    current = _child(node, last)
     if dataclasses.is_dataclass(current) or isinstance(current, dict):
         raise ConfigError(f"config key {key!r} is a group: set one of {', '.join(field_names(current))}")
     if callable(current):

@@ -12,6 +12,7 @@ import trimesh
 
 from legged_fault.cli import main
 from legged_fault.config import ConfigError
+from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.envs.robot import RobotCfg
 from legged_fault.envs.scene import build_model
 from legged_fault.envs.simulator import ContactCfg
@@ -246,8 +247,6 @@ def test_go1_rests_on_every_difficulty_zero_platform():
 
 
 def test_the_default_border_outlasts_an_episode_walked_straight_off_an_edge_tile():
-    from legged_fault.envs.locomotion_env import TaskCfg
-
     task = TaskCfg()
     fastest = np.hypot(task.commands.lin_vel_x[1], task.commands.lin_vel_y[1])  # m/s
     reach = task.terrain.tile_size / 2 + task.terrain.border  # from an edge tile's centre to the heightfield's end
