@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from legged_fault.config import ConfigError
+from legged_fault.envs import rewards as R
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FALL_DECAY, FailureCurriculum, FaultCfg, JointFaults, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TerminationCfg
@@ -54,6 +55,26 @@ def test_locked_joint_stays_near_q_cen_while_healthy_joints_swing(held_robot):
     assert (swing[:, locked] < 2 * (Q_THR + PD_SLACK)).all()
     assert (swing[:, healthy] > 0.3).all()  # a healthy joint follows q_des over +-0.25 rad and more
     assert swing[:, healthy].min() > 2 * swing[:, locked].max()
+
+
+def test_faulty_leg_tracking_error_measures_the_lock_against_its_clipped_target(held_robot):
+    """With `tracking`, commanding a locked joint far away costs nothing by itself (the clip holds
+    it): the term is the faulty leg's error to the targets the PD really had."""
+    env = FaultLocomotionEnv(task_cfg(3, robot=held_robot))
+    force(env, ["FR_calf:locked"])
+    hold_in_air(env)
+    fr_leg = slice(3, 6)
+    off_target = off_command = 0.0
+    for a in random_actions(50, 3) * 3:  # calf commands up to +-0.75 rad off the lock
+        env.step(a)
+        targets = env.sim.joint_targets.float()
+        expected = (env.joint_pos[:, fr_leg] - targets[:, fr_leg]).square().sum(1)
+        torch.testing.assert_close(R.faulty_leg_joint_motion(env, tracking=True), expected)
+        commanded = env.default_joint_pos[FR_CALF] + env.cfg.action_scale * env.actions[:, FR_CALF]
+        off_target = max(off_target, (env.joint_pos[:, FR_CALF] - targets[:, FR_CALF]).abs().max().item())
+        off_command = max(off_command, (env.joint_pos[:, FR_CALF] - commanded).abs().max().item())
+    assert off_command > 0.5  # what a penalty on the command would have charged
+    assert off_target < off_command / 2
 
 
 def test_pd_law_with_faults_substep_by_substep(held_robot):

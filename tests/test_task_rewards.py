@@ -33,6 +33,7 @@ def state(n: int = 2, command=(0.0, 0.0, 0.0), faulty_leg: int | None = None) ->
         projected_gravity=torch.tensor([0.0, 0.0, -1.0]).expand(n, 3).clone(),
         base_height=torch.full((n,), cfg.base_height_target),
         joint_pos=DEFAULT_POS.expand(n, 12).clone(), default_joint_pos=DEFAULT_POS,
+        joint_targets=DEFAULT_POS.expand(n, 12).clone(),
         joint_vel=torch.zeros(n, 12), last_joint_vel=torch.zeros(n, 12), joint_torque=torch.zeros(n, 12),
         actions=torch.zeros(n, 12), last_actions=torch.zeros(n, 12), last_last_actions=torch.zeros(n, 12),
         feet_air_time=torch.zeros(n, 4), first_contact=torch.zeros(n, 4, dtype=torch.bool),
@@ -109,7 +110,7 @@ def _perturb(env, name: str) -> None:
     elif name == "raibert":
         env.foot_pos_body[0, 2, 0] += 0.1
     elif name == "faulty_leg_joint_motion":
-        env.joint_pos[0, 4] += 0.3  # FR thigh, on the faulty leg
+        env.joint_pos[0, 4] += 0.3  # FR thigh, on the faulty leg, 0.3 rad off its target
     elif name == "faulty_leg_contact":
         env.foot_force[0, 1] = 20.0  # the faulty FR foot on the ground
 
@@ -164,6 +165,20 @@ def test_normal_leg_terms_ignore_the_faulty_leg_and_faulty_terms_ignore_normal_l
     assert torch.equal(R.faulty_leg_contact(env), torch.zeros(2))
     env.foot_force[:, 1] = 0.9  # below the 1 N threshold
     assert torch.equal(R.faulty_leg_contact(env), torch.zeros(2))
+
+
+def test_faulty_leg_joint_motion_charges_the_pose_or_with_tracking_the_tracking_error():
+    env = state(command=(0.5, 0.0, 0.0), faulty_leg=1)
+    # the faulty FR leg lifted: hip and thigh 0.3 and 0.6 rad off the default pose, on their targets
+    env.joint_pos[:, 3:5] += torch.tensor([0.3, 0.6])
+    env.joint_targets[:, 3:5] = env.joint_pos[:, 3:5]
+    torch.testing.assert_close(R.faulty_leg_joint_motion(env), torch.full((2,), 0.3**2 + 0.6**2))
+    assert torch.equal(R.faulty_leg_joint_motion(env, tracking=True), torch.zeros(2))
+    # its locked calf yields 0.2 rad past the lock's target under load: (0.2)^2 with tracking
+    env.joint_pos[0, 5] -= 0.2
+    value = R.faulty_leg_joint_motion(env, tracking=True)
+    assert value[0].item() == pytest.approx(0.04, rel=1e-5) and value[1] == 0
+    assert R.default_terms()["faulty_leg_joint_motion"].params == {"tracking": False}
 
 
 def test_foot_clearance_at_the_desired_height_is_zero_even_while_swinging():

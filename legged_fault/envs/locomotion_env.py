@@ -188,6 +188,7 @@ class FaultLocomotionEnv(VecEnv):
         for name, value in self._kinematics(slice(None)).items():
             setattr(self, name, value)
         self.joint_torque = sim.joint_torque.to(dev, torch.float32)
+        self.joint_targets = sim.joint_targets.to(dev, torch.float32)  # q_des after a locked joint's clip
         self.foot_vel = sim.foot_vel.to(dev, torch.float32)
         self.foot_force = sim.foot_force.to(dev, torch.float32)
         self.body_contact_force = sim.body_contact_force.to(dev, torch.float32)

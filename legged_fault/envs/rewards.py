@@ -96,10 +96,15 @@ def raibert(env, gait_period: float = 0.6) -> torch.Tensor:
     return (error * env.normal_legs).sum(1)
 
 
-def faulty_leg_joint_motion(env) -> torch.Tensor:
-    """sum_f (q - q_def)^2 over the joints of a faulty leg."""
-    deviation = (env.joint_pos - env.default_joint_pos).square()
-    return (deviation * env.faulty_leg_joints).sum(1)
+def faulty_leg_joint_motion(env, tracking: bool = False) -> torch.Tensor:
+    """sum_f (q - q_def)^2 over the joints of a faulty leg: it stays near the default pose.
+
+    With `tracking`, (q - q_des)^2, q_des the PD's target after a lock's clip (the other reading of
+    Table I's q^{f,des}): a locked joint yields and a weak motor lags under load, so the policy is
+    asked to unload the faulty leg, and lifting it with its healthy joints costs nothing.
+    """
+    reference = env.joint_targets if tracking else env.default_joint_pos
+    return ((env.joint_pos - reference).square() * env.faulty_leg_joints).sum(1)
 
 
 def faulty_leg_contact(env, threshold: float = 1.0) -> torch.Tensor:
