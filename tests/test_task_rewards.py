@@ -245,3 +245,35 @@ def test_only_positive_clips_the_step_reward_at_zero():
     for a in random_actions(10, 8) * 3:
         _, rewards, _, _ = env.step(a)
         assert (rewards >= 0).all()
+
+
+def test_a_fall_costs_the_fall_penalty_after_the_clip_and_a_time_out_does_not():
+    def turn_over(env: FaultLocomotionEnv, i: int) -> None:
+        qpos, qvel = env.sim.standing_state(1)
+        qpos[0, 3:7] = qpos.new_tensor([0.0, 1.0, 0.0, 0.0])
+        env.sim.reset(torch.tensor([i]), qpos, qvel)
+
+    def last_two_rewards(fall_penalty: float) -> tuple[torch.Tensor, torch.Tensor]:
+        cfg = task_cfg(3, episode_length=0.1)  # five steps: the fifth is every env's time-out
+        cfg.rewards.fall_penalty = fall_penalty
+        env = FaultLocomotionEnv(cfg)
+        for a in random_actions(3, 3):
+            env.step(a * 0.1)
+        turn_over(env, 1)  # falls on step 4, mid-episode
+        _, fall_step, dones, _ = env.step(torch.zeros(3, 12))
+        assert dones.tolist() == [0, 1, 0]
+        turn_over(env, 2)  # falls on step 5, its time-out
+        _, time_out_step, dones, extras = env.step(torch.zeros(3, 12))
+        assert dones.tolist() == [1, 0, 1] and extras["terminal_obs"][2, 5] > 0.9  # gravity z: upside down
+        return fall_step, time_out_step
+
+    plain_fall, plain_time_out = last_two_rewards(0.0)
+    fall, time_out = last_two_rewards(-4.0)
+    assert (plain_fall >= 0).all()  # clipped: without the penalty a fall costs nothing on its step
+    torch.testing.assert_close(fall, plain_fall + torch.tensor([0.0, -4.0, 0.0]))
+    torch.testing.assert_close(time_out, plain_time_out)
+
+
+def test_a_positive_fall_penalty_is_refused():
+    with pytest.raises(ConfigError, match="rewards.fall_penalty must be <= 0"):
+        apply_overrides(TaskCfg(), ["rewards.fall_penalty=4"])

@@ -230,14 +230,13 @@ class FaultLocomotionEnv(VecEnv):
         self.faults.update(self.episode_length_buf * self.dt, self.joint_pos)
         self.commands.update(self.dt)
         contact_filt = self._update_contacts()
-        rewards = self._rewards()
-        self.episode_lin_vel_error += (self.commands.command[:, :2] - self.base_lin_vel[:, :2]).norm(dim=1)
-        self.feet_air_time = self.feet_air_time * ~contact_filt
-
         time_outs = self.episode_length_buf >= self.max_episode_length
         fell = (self.body_contact_force > cfg.terminations.contact_force).any(1)
         fell |= self.projected_gravity[:, 2] > -self._cos_max_tilt
         dones = time_outs | fell | unstable
+        rewards = self._rewards(fell & ~time_outs)
+        self.episode_lin_vel_error += (self.commands.command[:, :2] - self.base_lin_vel[:, :2]).norm(dim=1)
+        self.feet_air_time = self.feet_air_time * ~contact_filt
         self._unstable_resets += int(unstable.sum())
 
         observed = self._observe_all()
@@ -257,12 +256,15 @@ class FaultLocomotionEnv(VecEnv):
         self._obs = self._groups(observed)
         return self._obs, rewards, dones.long(), extras
 
-    def _rewards(self) -> torch.Tensor:
-        values = torch.stack([term.func(self, **term.params) for term in self.cfg.rewards.terms.values()], 1)
+    def _rewards(self, fell: torch.Tensor) -> torch.Tensor:
+        cfg = self.cfg.rewards
+        values = torch.stack([term.func(self, **term.params) for term in cfg.terms.values()], 1)
         values.mul_(self._reward_dt)
         self.episode_sums += values
         total = values.sum(1)
-        return total.clamp(min=0.0) if self.cfg.rewards.only_positive else total
+        if cfg.only_positive:
+            total = total.clamp(min=0.0)
+        return total + cfg.fall_penalty * fell
 
     def _observe_all(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Every observation group of all envs, or of some rows."""

@@ -13,6 +13,8 @@ from typing import Callable
 
 import torch
 
+from legged_fault.config import ConfigError
+
 # --- task: velocity tracking (legged_gym's exponential kernels) ---
 
 
@@ -154,3 +156,12 @@ def default_terms() -> dict[str, RewardTerm]:
 class RewardCfg:
     terms: dict[str, RewardTerm] = field(default_factory=default_terms)
     only_positive: bool = True  # legged_gym's default: clip the step reward at 0 (early training)
+    # added to the reward of the step an episode ends by a fall (not its time-out), after the clip
+    # so that the clip cannot hide it (legged_gym); off in DreamWaQ and the paper. A fall otherwise
+    # costs only the positive reward it forgoes, ~1.6 in a trained run; IsaacLab's humanoids
+    # charge 4 (weight -200 x dt).
+    fall_penalty: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.fall_penalty > 0:
+            raise ConfigError(f"rewards.fall_penalty must be <= 0 (a cost), got {self.fall_penalty}")
