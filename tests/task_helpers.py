@@ -30,6 +30,13 @@ def hold_in_air(env: FaultLocomotionEnv) -> None:
     env.sim.reset(torch.arange(env.num_envs), qpos, qvel)
 
 
+def turn_over(env: FaultLocomotionEnv, env_id: int) -> None:
+    """Put robot `env_id` upside down (turned about x) at its standing height: it falls on the next step."""
+    qpos, qvel = env.sim.standing_state(1)
+    qpos[0, 3:7] = qpos.new_tensor([0.0, 1.0, 0.0, 0.0])  # w, x, y, z
+    env.sim.reset(torch.tensor([env_id]), qpos, qvel)
+
+
 def force(env: FaultLocomotionEnv, specs: list[str], onset: float = 0.0) -> None:
     """Give every env the scenario `specs` (as on the command line) and start new episodes."""
     env.force_faults(parse_scenario(specs, onset, env.joint_ranges.cpu()))

@@ -4,17 +4,16 @@ resets, and the standard wrappers RecordEpisodeStatistics and NormalizeObservati
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
 from gymnasium.wrappers.vector import NormalizeObservation, RecordEpisodeStatistics
 
 from legged_fault.config import ConfigError
 from legged_fault.envs.gym_adapter import ENV_ID, FaultLocomotionVectorEnv
+from tests.task_helpers import turn_over
 
 FAST = {"terrain.preset": "flat", "sim.threads": 1, "pushes.enabled": False}
 SHORT = FAST | {"episode_length": 0.1}  # 5 policy steps
 GRAVITY = slice(3, 6)
 LAST_ACTION = slice(33, 45)
-UPSIDE_DOWN = torch.tensor([0.0, 1.0, 0.0, 0.0], dtype=torch.float64)
 
 
 def make(num_envs: int = 4, overrides=FAST, **kwargs) -> FaultLocomotionVectorEnv:
@@ -77,9 +76,7 @@ def test_next_step_autoreset_after_a_fall():
     envs = make(3)
     envs.reset(seed=0)
     envs.step(np.zeros((3, 12), np.float32))
-    qpos, qvel = envs.env.sim.standing_state(1)
-    qpos[0, 3:7] = UPSIDE_DOWN
-    envs.env.sim.reset(torch.tensor([1]), qpos, qvel)
+    turn_over(envs.env, 1)
     obs, _, terminated, truncated, _ = envs.step(np.zeros((3, 12), np.float32))
     assert terminated.tolist() == [False, True, False] and not truncated.any()
     assert obs[1, GRAVITY][2] > 0.9  # the terminal observation, upside down

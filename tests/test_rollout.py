@@ -7,6 +7,7 @@ import pytest
 
 from legged_fault import cli, rollout
 from legged_fault.envs.robot import JOINT_NAMES
+from tests.task_helpers import turn_over
 
 FR_CALF = JOINT_NAMES.index("FR_calf")
 PER_ENV = {  # trailing shape of each (T, N, ...) array
@@ -76,9 +77,7 @@ def test_fallen_envs_are_reset_with_the_scenario_kept(tmp_path, monkeypatch):
 
     def upside_down(*args):
         env = build(*args)
-        qpos, qvel = env.sim.standing_state(1)
-        qpos[0, 3:7] = qpos.new_tensor([0.0, 1.0, 0.0, 0.0])
-        env.sim.reset(np.array([0]), qpos, qvel)
+        turn_over(env, 0)
         return env
 
     monkeypatch.setattr(rollout, "build_env", upside_down)

@@ -12,11 +12,10 @@ from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from legged_fault.envs.observations import ObservationCfg
 from legged_fault.envs.robot import RobotCfg
 from legged_fault.envs.terrain import TerrainCfg
-from tests.task_helpers import random_actions, task_cfg
+from tests.task_helpers import random_actions, task_cfg, turn_over
 
 GROUPS = {"policy": 45, "history": 5 * 45, "privileged": 45 + 3 + 12 + 3 + 17 * 11, "base_lin_vel": 3, "fault": 12}
 GRAVITY = slice(3, 6)  # projected gravity in o_t
-UPSIDE_DOWN = torch.tensor([0.0, 1.0, 0.0, 0.0], dtype=torch.float64)  # w, x, y, z: turned over about x
 
 
 def _step_groups(env, actions):
@@ -105,9 +104,7 @@ def test_returned_tensors_are_fresh_every_step():
 def test_terminal_obs_shows_the_end_state_while_obs_is_the_fresh_spawn():
     env = FaultLocomotionEnv(task_cfg(4))
     env.step(torch.zeros(4, 12))
-    qpos, qvel = env.sim.standing_state(1)
-    qpos[0, 3:7] = UPSIDE_DOWN
-    env.sim.reset(torch.tensor([2]), qpos, qvel)
+    turn_over(env, 2)
     obs, _, dones, extras = env.step(torch.zeros(4, 12))
     assert dones.tolist() == [0, 0, 1, 0] and not extras["time_outs"].any()
     terminal = extras["terminal_obs"]

@@ -9,7 +9,7 @@ import torch
 from legged_fault.config import ConfigError, apply_overrides
 from legged_fault.envs import rewards as R
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
-from tests.task_helpers import random_actions, task_cfg
+from tests.task_helpers import random_actions, task_cfg, turn_over
 
 DEFAULT_POS = torch.tensor([0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5])
 HIP_XY = torch.tensor([[0.1881, 0.12675], [0.1881, -0.12675], [-0.1881, 0.12675], [-0.1881, -0.12675]])
@@ -248,11 +248,6 @@ def test_only_positive_clips_the_step_reward_at_zero():
 
 
 def test_a_fall_costs_the_fall_penalty_after_the_clip_and_a_time_out_does_not():
-    def turn_over(env: FaultLocomotionEnv, i: int) -> None:
-        qpos, qvel = env.sim.standing_state(1)
-        qpos[0, 3:7] = qpos.new_tensor([0.0, 1.0, 0.0, 0.0])
-        env.sim.reset(torch.tensor([i]), qpos, qvel)
-
     def last_two_rewards(fall_penalty: float) -> tuple[torch.Tensor, torch.Tensor]:
         cfg = task_cfg(3, episode_length=0.1)  # five steps: the fifth is every env's time-out
         cfg.rewards.fall_penalty = fall_penalty
