@@ -247,28 +247,59 @@ def test_only_positive_clips_the_step_reward_at_zero():
         assert (rewards >= 0).all()
 
 
-def test_a_fall_costs_the_fall_penalty_after_the_clip_and_a_time_out_does_not():
-    def last_two_rewards(fall_penalty: float) -> tuple[torch.Tensor, torch.Tensor]:
-        cfg = task_cfg(3, episode_length=0.1)  # five steps: the fifth is every env's time-out
-        cfg.rewards.fall_penalty = fall_penalty
-        env = FaultLocomotionEnv(cfg)
-        for a in random_actions(3, 3):
-            env.step(a * 0.1)
-        turn_over(env, 1)  # falls on step 4, mid-episode
-        _, fall_step, dones, _ = env.step(torch.zeros(3, 12))
-        assert dones.tolist() == [0, 1, 0]
-        turn_over(env, 2)  # falls on step 5, its time-out
-        _, time_out_step, dones, extras = env.step(torch.zeros(3, 12))
-        assert dones.tolist() == [1, 0, 1] and extras["terminal_obs"][2, 5] > 0.9  # gravity z: upside down
-        return fall_step, time_out_step
+def _fall_then_time_out_rewards(fall_penalty: float, from_step: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rewards of env 1 falling on step 4 and env 2 falling on step 5, its time-out."""
+    cfg = task_cfg(3, episode_length=0.1)  # five steps: the fifth is every env's time-out
+    cfg.rewards.fall_penalty, cfg.rewards.fall_penalty_from_step = fall_penalty, from_step
+    env = FaultLocomotionEnv(cfg)
+    for a in random_actions(3, 3):
+        env.step(a * 0.1)
+    turn_over(env, 1)
+    _, fall_step, dones, _ = env.step(torch.zeros(3, 12))
+    assert dones.tolist() == [0, 1, 0]
+    turn_over(env, 2)
+    _, time_out_step, dones, extras = env.step(torch.zeros(3, 12))
+    assert dones.tolist() == [1, 0, 1] and extras["terminal_obs"][2, 5] > 0.9  # gravity z: upside down
+    return fall_step, time_out_step
 
-    plain_fall, plain_time_out = last_two_rewards(0.0)
-    fall, time_out = last_two_rewards(-4.0)
+
+def test_a_fall_costs_the_fall_penalty_after_the_clip_and_a_time_out_does_not():
+    plain_fall, plain_time_out = _fall_then_time_out_rewards(0.0)
+    fall, time_out = _fall_then_time_out_rewards(-4.0)
     assert (plain_fall >= 0).all()  # clipped: without the penalty a fall costs nothing on its step
     torch.testing.assert_close(fall, plain_fall + torch.tensor([0.0, -4.0, 0.0]))
     torch.testing.assert_close(time_out, plain_time_out)
 
 
-def test_a_positive_fall_penalty_is_refused():
+def test_the_fall_penalty_starts_after_its_step():
+    plain_fall, _ = _fall_then_time_out_rewards(0.0)
+    on_time, _ = _fall_then_time_out_rewards(-4.0, from_step=3)  # the fall is step 4: charged
+    too_early, _ = _fall_then_time_out_rewards(-4.0, from_step=4)
+    torch.testing.assert_close(on_time, plain_fall + torch.tensor([0.0, -4.0, 0.0]))
+    torch.testing.assert_close(too_early, plain_fall)
+
+
+def test_a_checkpointed_env_keeps_its_place_in_the_fall_penalty_schedule():
+    cfg = task_cfg(2)
+    cfg.rewards.fall_penalty, cfg.rewards.fall_penalty_from_step = -4.0, 3
+    trained = FaultLocomotionEnv(cfg)
+    for a in random_actions(3, 2):
+        trained.step(a * 0.1)
+
+    def fall_reward(env: FaultLocomotionEnv) -> float:
+        turn_over(env, 1)
+        _, rewards, dones, _ = env.step(torch.zeros(2, 12))
+        assert dones.tolist() == [0, 1]
+        return float(rewards[1])
+
+    fresh, resumed = FaultLocomotionEnv(cfg), FaultLocomotionEnv(cfg)
+    resumed.load_state_dict(trained.state_dict())
+    assert fall_reward(fresh) >= 0.0  # its first step: before the penalty
+    assert -4.0 <= fall_reward(resumed) < -3.9  # charged (plus a step's clipped reward): the fourth step of training, as for the env it resumes
+
+
+def test_a_positive_fall_penalty_or_a_negative_start_is_refused():
     with pytest.raises(ConfigError, match="rewards.fall_penalty must be <= 0"):
         apply_overrides(TaskCfg(), ["rewards.fall_penalty=4"])
+    with pytest.raises(ConfigError, match="rewards.fall_penalty_from_step must be >= 0"):
+        apply_overrides(TaskCfg(), ["rewards.fall_penalty_from_step=-1"])

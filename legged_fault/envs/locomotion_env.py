@@ -264,7 +264,9 @@ class FaultLocomotionEnv(VecEnv):
         total = values.sum(1)
         if cfg.only_positive:
             total = total.clamp(min=0.0)
-        return total + cfg.fall_penalty * fell
+        if self._steps > cfg.fall_penalty_from_step:
+            total = total + cfg.fall_penalty * fell
+        return total
 
     def _observe_all(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Every observation group of all envs, or of some rows."""
@@ -391,12 +393,14 @@ class FaultLocomotionEnv(VecEnv):
         self.faults.inject(ids, scenario, self.joint_pos)
 
     def state_dict(self) -> dict:
-        """Curricula state, for checkpoints."""
-        return {"terrain_level": self.curriculum.level.clone(), "failure": self.faults.curriculum.state_dict()}
+        """Curricula and schedule state, for checkpoints."""
+        return {"terrain_level": self.curriculum.level.clone(), "failure": self.faults.curriculum.state_dict(),
+                "steps": self._steps}
 
     def load_state_dict(self, state: dict) -> None:
         if state["terrain_level"].shape == self.curriculum.level.shape:
             self.curriculum.level[:] = state["terrain_level"].to(self.device)
         self.faults.curriculum.load_state_dict(state["failure"])
+        self._steps = state["steps"]
 
 

@@ -161,7 +161,12 @@ class RewardCfg:
     # costs only the positive reward it forgoes, ~1.6 in a trained run; IsaacLab's humanoids
     # charge 4 (weight -200 x dt).
     fall_penalty: float = 0.0
+    # policy steps of training (24 per rsl-rl iteration) before the penalty starts: charged from
+    # the first step, it teaches a policy that cannot walk yet to stand still (README)
+    fall_penalty_from_step: int = 0
 
     def __post_init__(self) -> None:
         if self.fall_penalty > 0:
             raise ConfigError(f"rewards.fall_penalty must be <= 0 (a cost), got {self.fall_penalty}")
+        if self.fall_penalty_from_step < 0:
+            raise ConfigError(f"rewards.fall_penalty_from_step must be >= 0, got {self.fall_penalty_from_step}")
