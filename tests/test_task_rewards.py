@@ -295,7 +295,8 @@ def test_a_checkpointed_env_keeps_its_place_in_the_fall_penalty_schedule():
     fresh, resumed = FaultLocomotionEnv(cfg), FaultLocomotionEnv(cfg)
     resumed.load_state_dict(trained.state_dict())
     assert fall_reward(fresh) >= 0.0  # its first step: before the penalty
-    assert -4.0 <= fall_reward(resumed) < -3.9  # charged (plus a step's clipped reward): the fourth step of training, as for the env it resumes
+    # the fourth step of training, as for the env it resumes: charged, plus a step's clipped reward
+    assert -4.0 <= fall_reward(resumed) < -3.9
 
 
 def test_a_positive_fall_penalty_or_a_negative_start_is_refused():
