@@ -158,6 +158,19 @@ def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
         assert "estimator_optimizer_state_dict" in ckpt
 
 
+def test_a_checkpoint_without_the_env_step_count_resumes_at_its_iteration(tmp_path):
+    cfg = small_cfg(tmp_path)
+    train(cfg)
+    steps = cfg.algorithm.num_steps_per_env
+    last = tmp_path / "dreamflex" / "model_1.pt"
+    ckpt = torch.load(last, weights_only=False)
+    assert ckpt["env_state"]["steps"] == 2 * steps  # iterations 0 and 1
+    del ckpt["env_state"]["steps"]  # as written before the count was saved
+    torch.save(ckpt, last)
+    train(small_cfg(tmp_path), resume=True)
+    assert torch.load(tmp_path / "dreamflex" / "model_3.pt", weights_only=False)["env_state"]["steps"] == 4 * steps
+
+
 def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path):
     cfg = small_cfg(tmp_path, "dreamflex")
     train(cfg)

@@ -94,7 +94,9 @@ class FaultRunner(OnPolicyRunner):
         ckpt = read_checkpoint(path, map_location or self.device)
         check_checkpoint(ckpt, path, self.variant, self.phase, obs_layout(self.env.get_observations()))
         self.alg.load(ckpt, load_cfg, strict)
-        self.env.load_state_dict(ckpt["env_state"])
+        # checkpoints written before the env saved its step count: one rollout per finished iteration
+        steps = (ckpt["iter"] + 1) * self.cfg["num_steps_per_env"]
+        self.env.load_state_dict({"steps": steps} | ckpt["env_state"])
         self.current_learning_iteration = ckpt["iter"] + 1
         return ckpt["infos"]
 
