@@ -85,6 +85,17 @@ def _rank() -> tuple[int, int, int]:
     return int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0")), int(os.getenv("WORLD_SIZE", "1"))
 
 
+def _keep_changed_config(config: Path, plain: dict, until: str) -> None:
+    """A resume with other settings (`--set`) says which, and keeps the config the earlier
+    iterations ran with as config_until_<iteration>.yaml. Where and how long are not settings."""
+    before, after = flatten(yaml.safe_load(config.read_text())), flatten(plain)
+    changed = [f"{k}: {before.get(k)} -> {after.get(k)}" for k in after | before
+               if k not in ("log_dir", "max_iterations") and before.get(k) != after.get(k)]
+    if changed:
+        print("resuming with changed settings: " + "; ".join(changed))
+        config.rename(config.with_name(f"config_until_{until}.yaml"))
+
+
 def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     """Train cfg.variant; returns the final checkpoint of each phase."""
     from legged_fault.envs.locomotion_env import FaultLocomotionEnv
@@ -107,7 +118,11 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
         env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)
-        (log_dir / "config.yaml").write_text(yaml.safe_dump(to_plain(cfg), sort_keys=False))
+        config = log_dir / "config.yaml"
+        if resume and config.is_file():
+            last = [c for d in phase_dirs.values() for c in checkpoints(d)][-1]
+            _keep_changed_config(config, to_plain(cfg), last.stem.removeprefix("model_"))
+        config.write_text(yaml.safe_dump(to_plain(cfg), sort_keys=False))
         (log_dir / "version.txt").write_text(code_version())
     finals = []
     for phase, folder in phase_dirs.items():

@@ -151,6 +151,7 @@ def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
     assert [p.name for p in again] == ["model_3.pt"] * len(phases(variant))
     names = [p.name for p in checkpoints(str(run))]
     assert names == ["model_0.pt", "model_1.pt", "model_2.pt", "model_3.pt"]  # no iteration repeated
+    assert not list(run.glob("config_until_*"))  # the same settings: one config
     ckpt = torch.load(run / "model_3.pt", weights_only=False)
     assert ckpt["iter"] == 3 and ckpt["variant"] == variant
     assert "failure" in ckpt["env_state"]
@@ -169,6 +170,17 @@ def test_a_checkpoint_without_the_env_step_count_resumes_at_its_iteration(tmp_pa
     torch.save(ckpt, last)
     train(small_cfg(tmp_path), resume=True)
     assert torch.load(tmp_path / "dreamflex" / "model_3.pt", weights_only=False)["env_state"]["steps"] == 4 * steps
+
+
+def test_a_resume_with_changed_settings_says_so_and_keeps_the_earlier_config(tmp_path, capsys):
+    train(small_cfg(tmp_path))
+    capsys.readouterr()
+    train(small_cfg(tmp_path, **{"task.rewards.fall_penalty": -2.0, "max_iterations": 1}), resume=True)
+    out = capsys.readouterr().out
+    assert "resuming with changed settings: task.rewards.fall_penalty: 0.0 -> -2.0\n" in out
+    run = tmp_path / "dreamflex"
+    assert load_experiment(str(run / "config_until_1.yaml")).task.rewards.fall_penalty == 0.0
+    assert load_experiment(str(run / "config.yaml")).task.rewards.fall_penalty == -2.0
 
 
 def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path):
