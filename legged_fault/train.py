@@ -118,11 +118,11 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
         env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)
-        config = log_dir / "config.yaml"
+        config, plain = log_dir / "config.yaml", to_plain(cfg)
         if resume and config.is_file():
             last = [c for d in phase_dirs.values() for c in checkpoints(d)][-1]
-            _keep_changed_config(config, to_plain(cfg), last.stem.removeprefix("model_"))
-        config.write_text(yaml.safe_dump(to_plain(cfg), sort_keys=False))
+            _keep_changed_config(config, plain, last.stem.removeprefix("model_"))
+        config.write_text(yaml.safe_dump(plain, sort_keys=False))
         (log_dir / "version.txt").write_text(code_version())
     finals = []
     for phase, folder in phase_dirs.items():
