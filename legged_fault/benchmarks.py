@@ -239,7 +239,7 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
 
     env = FaultLocomotionEnv(cfg.task)
     phase = phases(variant)[0]
-    runner = FaultRunner(env, train_cfg(variant, cfg.algorithm, phase), None, cfg.device, variant, phase)
+    runner = FaultRunner(env, train_cfg(variant, cfg.algorithm, phase, cfg.device), None, cfg.device, variant, phase)
     steps = cfg.algorithm.num_steps_per_env
     rows: dict[str, list[float]] = {"simulation": [], "inference": [], "update": []}
     for it in range(iterations + 1):  # the first iteration warms up and is not counted
@@ -252,8 +252,9 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
             rows["update"].append(elapsed)
             _progress(f"  iteration {it}/{iterations}: simulation {clock['simulation']:.2f} s, "
                       f"inference {clock['inference']:.2f} s, update {elapsed:.2f} s")
+    precision = "bfloat16" if runner.alg.use_mixed_precision else "float32"
     result = {"variant": variant, "num_envs": num_envs, "terrain": terrain, "steps_per_iteration": steps,
-              **{f"{k}_s": statistics.median(v) for k, v in rows.items()}}
+              "update_precision": precision, **{f"{k}_s": statistics.median(v) for k, v in rows.items()}}
     result["iteration_s"] = result["simulation_s"] + result["inference_s"] + result["update_s"]
     result["env_steps_per_s"] = num_envs * steps / result["iteration_s"]
     if as_json:
@@ -261,7 +262,7 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
     else:
         print(f"{variant}, {num_envs} envs: {result['iteration_s']:.2f} s per iteration = simulation "
               f"{result['simulation_s']:.2f} + inference {result['inference_s']:.2f} + update {result['update_s']:.2f}"
-              f" ({result['env_steps_per_s']:,.0f} env steps/s)")
+              f" ({result['env_steps_per_s']:,.0f} env steps/s; {precision} update)")
     return result
 
 

@@ -20,7 +20,7 @@ import yaml
 import legged_fault
 from legged_fault.config import ConfigError, apply_overrides, flatten, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
-from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg
+from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
 
 EXPERIMENTS = Path(legged_fault.__file__).resolve().parent.parent / "experiments"
 DEFAULT_EXPERIMENT = "cpu"
@@ -124,9 +124,12 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
             _keep_changed_config(config, plain, last.stem.removeprefix("model_"))
         config.write_text(yaml.safe_dump(plain, sort_keys=False))
         (log_dir / "version.txt").write_text(code_version())
+    if rank == 0 and cfg.algorithm.mixed_precision == "auto":
+        print(f"algorithm.mixed_precision=auto: {'bfloat16' if use_bfloat16('auto', device) else 'float32'} "
+              f"updates on {device}")
     finals = []
     for phase, folder in phase_dirs.items():
-        runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase), folder if rank == 0 else None,
+        runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase, device), folder if rank == 0 else None,
                              device, cfg.variant, phase)
         runner.add_git_repo_to_log(legged_fault.__file__)
         own = checkpoints(folder)

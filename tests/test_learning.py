@@ -3,8 +3,9 @@ must track its forward command better and estimate its velocity better than at t
 
 Measured on the 2-core development machine (torch seeds 0 and 1): the tracking kernel rose
 0.138 -> 0.638 and 0.135 -> 0.685; on the trained policy's own steps the estimator's |v_hat - v|
-was 0.536 and 0.678 m/s untrained and 0.234 and 0.222 m/s trained. The margins below are half
-the smaller gain and a ratio well above the larger one measured."""
+was 0.536 and 0.678 m/s untrained and 0.234 and 0.222 m/s trained. With the CPU experiment's
+bfloat16 updates (on a CPU with AMX), seed 0: 0.138 -> 0.648, and 0.513 -> 0.220 m/s. The margins
+below are half the smaller gain and a ratio well above the larger one measured."""
 
 from __future__ import annotations
 

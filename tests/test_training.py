@@ -16,7 +16,7 @@ from legged_fault.modules.femnet import FEMNet, Targets
 from legged_fault.runners.estimator_ppo import NEXT_OBS, EstimatorPPO, fault_metrics
 from legged_fault.runners.policy_io import load_policy
 from legged_fault.runners.runner import FaultRunner, collect
-from legged_fault.runners.variants import VARIANTS, history_length, phases, train_cfg
+from legged_fault.runners.variants import VARIANTS, AlgorithmCfg, history_length, phases, train_cfg
 from legged_fault.train import TrainCfg, checkpoints, load_experiment, train
 
 SMALL = {
@@ -113,14 +113,48 @@ def test_reconstruction_target_is_the_next_observation_of_the_same_env(tmp_path)
     assert not torch.allclose(nxt[:-1][ended], policy[1:][ended])
 
 
-def test_ppo_ratio_starts_at_one(tmp_path):
-    runner = make_runner(small_cfg(tmp_path))
+@pytest.mark.parametrize("mixed", [False, True])
+def test_ppo_ratio_starts_at_one(tmp_path, mixed):
+    runner = make_runner(small_cfg(tmp_path, **{"algorithm.mixed_precision": "on" if mixed else "off"}))
     rollout(runner)
     st, actor = runner.alg.storage, runner.alg.actor
     obs = st.observations.flatten(0, 1)
-    actor(obs, stochastic_output=True)
-    log_prob = actor.get_output_log_prob(st.actions.flatten(0, 1))
-    torch.testing.assert_close(log_prob, st.actions_log_prob.flatten(0, 1).squeeze(-1), atol=1e-5, rtol=1e-5)
+    with torch.autocast("cpu", torch.bfloat16, enabled=mixed):  # as the update recomputes it
+        actor(obs, stochastic_output=True)
+        log_prob = actor.get_output_log_prob(st.actions.flatten(0, 1)).float()
+    # bfloat16 keeps 8 bits of the action mean: the ratio then starts within 2% of 1, not exactly
+    tol = 2e-2 if mixed else 1e-5
+    torch.testing.assert_close(log_prob, st.actions_log_prob.flatten(0, 1).squeeze(-1), atol=tol, rtol=0)
+    assert mixed == (not torch.equal(log_prob, st.actions_log_prob.flatten(0, 1).squeeze(-1)))
+
+
+def test_mixed_precision_auto_takes_bfloat16_only_where_the_cpu_multiplies_it_natively(monkeypatch):
+    cfg = AlgorithmCfg(mixed_precision="auto")
+    for amx in (False, True):
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda amx=amx: amx)
+        assert train_cfg("dreamflex", cfg, device="cpu")["algorithm"]["use_mixed_precision"] is amx
+        assert train_cfg("kim", cfg, "student", device="cpu")["algorithm"]["use_mixed_precision"] is amx
+    assert train_cfg("dreamflex", AlgorithmCfg(mixed_precision="off"))["algorithm"]["use_mixed_precision"] is False
+    assert train_cfg("dreamflex", AlgorithmCfg(mixed_precision="on"))["algorithm"]["use_mixed_precision"] is True
+
+
+def test_mixed_precision_runs_the_update_in_bfloat16_and_the_rollout_in_float32(tmp_path):
+    runner = make_runner(small_cfg(tmp_path, **{"algorithm.mixed_precision": "on"}))
+    alg: EstimatorPPO = runner.alg
+    nets = {"actor": alg.actor.mlp, "critic": alg.critic.mlp, "estimator": alg.actor.estimator.encoder}
+    seen: dict[str, set] = {}
+    for name, net in nets.items():
+        net.register_forward_hook(lambda module, args, out, name=name: seen.setdefault(name, set()).add(out.dtype))
+    rollout(runner)
+    assert seen == {"actor": {torch.float32}, "critic": {torch.float32}, "estimator": {torch.float32}}
+    seen.clear()
+    before = {k: v.clone() for k, v in alg.actor.estimator.state_dict().items()}
+    losses = alg.update()
+    assert seen == {"actor": {torch.bfloat16}, "critic": {torch.bfloat16}, "estimator": {torch.bfloat16}}
+    assert all(torch.isfinite(torch.tensor(v)) for v in losses.values() if v is not None)
+    params = [*alg.actor.parameters(), *alg.critic.parameters()]
+    assert all(p.dtype == torch.float32 for p in params)  # the weights and Adam's state stay float32
+    assert any(not torch.equal(before[k], v) for k, v in alg.actor.estimator.state_dict().items())
 
 
 def test_estimator_is_trained_by_its_own_loss_only(tmp_path):
@@ -217,6 +251,7 @@ def test_loaded_checkpoint_acts_deterministically(tmp_path):
     (["--set", "algorithm.ppo.learnin_rate=1e-3"], ["unknown config key", "learning_rate"]),
     (["--num-envs", "0"], ["num_envs"]),
     (["--experiment", "nosuch"], ["unknown experiment", "cpu", "paper"]),
+    (["--set", "algorithm.mixed_precision=fast"], ["mixed_precision", "off, on, auto"]),
 ])
 def test_train_rejects_bad_input_in_one_line(capsys, argv, words):
     assert cli.main(["train", *argv]) == 2

@@ -63,9 +63,10 @@ class EstimatorPPO(MirrorPPO):
             obs = batch.observations
             if self.symmetry:  # the estimator learns from the mirrored histories too
                 obs, _ = self.symmetry.data_augmentation_func(env=self.symmetry.env, obs=obs)
-            est = actor.estimate(obs)
-            targets = Targets(obs["base_lin_vel"], obs["fault"], actor.obs_normalizer(obs[NEXT_OBS]))
-            parts = estimator.losses(est, targets)
+            with torch.autocast(torch.device(self.device).type, torch.bfloat16, enabled=self.use_mixed_precision):
+                est = actor.estimate(obs)
+                targets = Targets(obs["base_lin_vel"], obs["fault"], actor.obs_normalizer(obs[NEXT_OBS]))
+                parts = estimator.losses(est, targets)
             self.estimator_optimizer.zero_grad()
             estimator.total(parts).backward()
             if self.is_multi_gpu:

@@ -17,9 +17,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+import torch
+
 from legged_fault.config import ConfigError
 from legged_fault.runners.mirror import symmetry_cfg
 
+MIXED_PRECISION = ("off", "on", "auto")
 VARIANTS = ("dreamflex", "no_fault_vector", "no_modulation", "oracle", "ftnet", "kim")
 FTNET_HISTORY = 50  # observations the FT-Net adaptor reads
 
@@ -68,9 +71,29 @@ class AlgorithmCfg:
     # append the left-right mirrored samples to every PPO (and estimator) minibatch (runners/mirror.py);
     # off in the paper; not for the distilled `kim` student
     mirror_augmentation: bool = False
+    # bfloat16 autocast of every update's forward passes and losses (rsl-rl's use_mixed_precision,
+    # which EstimatorPPO extends to the estimator); weights, gradients, Adam and the rollout stay
+    # float32. `auto`: on where the device multiplies bfloat16 natively (see use_bfloat16)
+    mixed_precision: str = "off"
     ppo: PPOCfg = field(default_factory=PPOCfg)
     estimator: EstimatorCfg = field(default_factory=EstimatorCfg)
     model: ModelCfg = field(default_factory=ModelCfg)
+
+    def __post_init__(self) -> None:
+        if self.mixed_precision not in MIXED_PRECISION:
+            raise ConfigError(f"algorithm.mixed_precision {self.mixed_precision!r} is unknown; "
+                              f"allowed: {', '.join(MIXED_PRECISION)}")
+
+
+def use_bfloat16(setting: str, device: str) -> bool:
+    """Resolve `mixed_precision` on a device. `auto` takes a CUDA GPU with bfloat16 support, or a
+    CPU with AMX tiles: without them a CPU's bfloat16 matrix product runs no faster than float32's
+    (AVX512-BF16) or several times slower (emulated)."""
+    if setting != "auto":
+        return setting == "on"
+    if torch.device(device).type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)()  # torch < 2.3 cannot tell
 
 
 def check_variant(name: str) -> None:
@@ -94,13 +117,14 @@ def _mlp(cfg: ModelCfg, hidden: tuple[int, ...], stochastic: bool, init_std: flo
     return out
 
 
-def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl") -> dict:
-    """The rsl-rl train config of a variant (and phase, for `kim`)."""
+def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl", device: str = "cpu") -> dict:
+    """The rsl-rl train config of a variant (and phase, for `kim`) on a device."""
     check_variant(variant)
     m, est = cfg.model, cfg.estimator
+    mixed = use_bfloat16(cfg.mixed_precision, device)
     critic = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.critic_hidden_dims, False)}
     actor: dict = {"class_name": "rsl_rl.models:MLPModel", **_mlp(m, m.actor_hidden_dims, True)}
-    algorithm = {"class_name": "legged_fault.runners.mirror:MirrorPPO", **asdict(cfg.ppo)}
+    algorithm = {"class_name": "legged_fault.runners.mirror:MirrorPPO", **asdict(cfg.ppo), "use_mixed_precision": mixed}
     obs_groups = {"actor": ["policy"], "critic": ["privileged"]}
     femnet = {"class_name": "legged_fault.modules.femnet:FEMNet", "latent_dim": est.latent_dim,
               "encoder_dims": list(est.encoder_dims), "decoder_dims": list(est.decoder_dims),
@@ -133,7 +157,8 @@ def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl") -> dict:
             "student": student, "teacher": teacher,
             "algorithm": {"class_name": "rsl_rl.algorithms:Distillation", "num_learning_epochs": 1,
                           "learning_rate": cfg.ppo.learning_rate, "max_grad_norm": cfg.ppo.max_grad_norm,
-                          "gradient_length": cfg.num_steps_per_env},  # one backward per rollout
+                          "gradient_length": cfg.num_steps_per_env,  # one backward per rollout
+                          "use_mixed_precision": mixed},
         }
         del result["actor"], result["critic"]
     return result
