@@ -154,6 +154,8 @@ def test_mixed_precision_runs_the_update_in_bfloat16_and_the_rollout_in_float32(
     assert all(torch.isfinite(torch.tensor(v)) for v in losses.values() if v is not None)
     params = [*alg.actor.parameters(), *alg.critic.parameters()]
     assert all(p.dtype == torch.float32 for p in params)  # the weights and Adam's state stay float32
+    moments = [t for state in alg.optimizer.state.values() for t in state.values() if t.is_floating_point()]
+    assert moments and all(t.dtype == torch.float32 for t in moments)
     assert any(not torch.equal(before[k], v) for k, v in alg.actor.estimator.state_dict().items())
 
 
