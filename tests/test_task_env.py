@@ -138,7 +138,7 @@ def test_timeouts_are_flagged_as_time_outs():
     assert (env.episode_length_buf == 0).all()
     log = extras["log"]
     for key in ("Curriculum/terrain_level", "Curriculum/fault_q_range", "Curriculum/fault_k_low",
-                "Faults/faulty_fraction", "Env/unstable_resets"):
+                "Curriculum/fault_success", "Faults/faulty_fraction", "Env/unstable_resets"):
         assert key in log
 
 

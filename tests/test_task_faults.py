@@ -167,45 +167,91 @@ def _curriculum(**kw) -> tuple[FailureCurriculum, torch.Tensor, torch.Tensor]:
     return FailureCurriculum(FaultCfg(**kw), env_default, ranges), env_default, ranges
 
 
+def _finish(cur: FailureCurriculum, scores: list[float], kind: int = 1, level: int | None = None) -> None:
+    """Record finished episodes with these scores, each with one faulty joint (kind 0: healthy),
+    drawn at `level` (default: the curriculum's present level)."""
+    n = len(scores)
+    kinds = torch.zeros(n, 12, dtype=torch.long)
+    kinds[:, 5] = kind
+    drawn = torch.full((n,), cur.level if level is None else level)
+    cur.record(kinds, torch.zeros(n, dtype=torch.bool), torch.tensor(scores), drawn)
+
+
 def test_failure_curriculum_widens_only_past_the_threshold_by_the_stated_steps():
-    cur, default, ranges = _curriculum()
-    max_per_step = 0.03
+    cur, default, ranges = _curriculum(reward_threshold=0.5)
     assert torch.equal(cur.q_low, default) and torch.equal(cur.q_high, default) and cur.k_low.item() == 0.25
-    for reward in (0.0, 0.5 * max_per_step, 0.7 * max_per_step):  # at the threshold is not past it
-        assert not cur.update(reward, max_per_step)
+    assert not cur.update()  # no faulty episode has finished yet
+    _finish(cur, [0.25, 0.75])  # mean 0.5: at the threshold is not past it
+    assert not cur.update()
     assert torch.equal(cur.q_low, default) and cur.k_low.item() == 0.25 and cur.level == 0
-    assert cur.update(0.71 * max_per_step, max_per_step)
+    _finish(cur, [0.9, 0.9])  # decayed sums: (1.0 x 0.95 + 1.8) / (2 x 0.95 + 2) = 0.705
+    assert cur.success() == pytest.approx((1.0 * FALL_DECAY + 1.8) / (2 * FALL_DECAY + 2))
+    assert cur.update()
     torch.testing.assert_close(cur.q_low, default - 0.05)
     torch.testing.assert_close(cur.q_high, default + 0.05)
     assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
+    assert cur.success() == 0.0 and not cur.update()  # the new ranges wait for episodes of their own
     for _ in range(200):
-        cur.update(max_per_step, max_per_step)
+        _finish(cur, [1.0])
+        cur.update()
     # bounded by the joint limits and by 0
     assert torch.equal(cur.q_low, ranges[:, 0]) and torch.equal(cur.q_high, ranges[:, 1])
     assert cur.k_low.item() == 0.0
     assert ((cur.q_low <= cur.q_high)).all()
 
 
+def test_failure_curriculum_is_judged_by_faulty_episodes_of_the_present_ranges_only():
+    cur, default, _ = _curriculum()
+    _finish(cur, [1.0] * 50, kind=0)  # healthy episodes, however good, do not widen it
+    assert not cur.update() and cur.success() == 0.0
+    _finish(cur, [0.9], kind=2)  # a weakened motor counts as a fault
+    assert cur.update() and cur.level == 1
+    _finish(cur, [1.0] * 50, level=0)  # drawn from the ranges before the widening
+    assert not cur.update() and cur.level == 1
+    _finish(cur, [0.1, 0.2])  # the present ranges' episodes: falls that forgo most of their reward
+    _finish(cur, [1.0] * 50, level=0)
+    assert cur.success() == pytest.approx(0.15) and not cur.update()
+    again, _, _ = _curriculum()
+    again.load_state_dict(cur.state_dict())
+    assert again.level == 1 and again.success() == pytest.approx(cur.success())
+
+
 def test_failure_curriculum_off_samples_the_full_ranges():
     cur, _, ranges = _curriculum(curriculum=False)
     assert torch.equal(cur.q_low, ranges[:, 0]) and torch.equal(cur.q_high, ranges[:, 1])
-    assert cur.k_low.item() == 0.0 and not cur.update(1.0, 0.03)
+    _finish(cur, [1.0])
+    assert cur.k_low.item() == 0.0 and not cur.update()
 
 
 def test_env_updates_the_failure_curriculum_at_most_once_per_interval():
     interval = 7
     # episodes of 0.1 s end every 5 steps, out of step with the updates; a zero threshold lets every
-    # update that has finished episodes widen
-    cfg = task_cfg(4, episode_length=0.1, faults=FaultCfg(update_interval=interval, reward_threshold=0.0))
+    # update widen that has a finished faulty episode drawn since the last widening
+    cfg = task_cfg(4, episode_length=0.1, faults=FaultCfg(fault_probability=1.0, update_interval=interval,
+                                                           reward_threshold=0.0))
     env = FaultLocomotionEnv(cfg)
     levels = []
     for a in random_actions(23, 4):
         env.step(a)
         levels.append(env.faults.curriculum.level)
     changes = [t + 1 for t in range(1, len(levels)) if levels[t] != levels[t - 1]]
-    assert changes == [7, 14, 21]  # once per interval, though episodes ended at steps 5, 10, 15, 20
-    assert levels[-1] == 3
-    assert env.faults.curriculum.k_low.item() == pytest.approx(0.25 - 3 * 0.0125)
+    # at 7 on the episodes of steps 0-5; the episodes drawn at step 5 ran at the old ranges, those
+    # drawn at step 10 end at 15 and widen at the update of step 21
+    assert changes == [7, 21]
+    assert levels[-1] == 2
+    assert env.faults.curriculum.k_low.item() == pytest.approx(0.25 - 2 * 0.0125)
+
+
+def test_env_scores_an_episode_by_its_task_reward_over_a_full_episode():
+    # a standing robot commanded to stand earns most of the tracking reward at every step, so a
+    # 0.1 s episode that times out scores near 1
+    cfg = task_cfg(4, episode_length=0.1, faults=FaultCfg(fault_probability=1.0, update_interval=1000))
+    env = FaultLocomotionEnv(cfg)
+    env.commands.fix((0.0, 0.0, 0.0))
+    for _ in range(5):
+        env.step(torch.zeros(4, 12))
+    assert env.faults.curriculum.score_count.item() == 4
+    assert 0.8 < env.faults.curriculum.success() <= 1.0
 
 
 def test_env_never_widens_when_the_threshold_is_not_passed():
@@ -234,7 +280,7 @@ def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
     kind = torch.zeros(1200, 12, dtype=torch.long)
     kind[torch.arange(1200), torch.arange(1200) % 12] = 1  # 100 locked episodes per joint
     fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)  # FL calf: all fall; others: 10 of 100
-    cur.record(kind, fell)
+    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, dtype=torch.long))
     rates = cur.fall_rates()
     assert rates[0, 2].item() == pytest.approx(101 / 102) and rates[0, 0].item() == pytest.approx(11 / 102)
     assert torch.equal(rates[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
@@ -255,9 +301,9 @@ def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
     cur, _, _ = _curriculum()
     kind = torch.zeros(10, 12, dtype=torch.long)
     kind[:, 4] = 2
-    cur.record(kind, torch.ones(10, dtype=torch.bool))
+    cur.record(kind, torch.ones(10, dtype=torch.bool), torch.zeros(10), torch.zeros(10, dtype=torch.long))
     torch.testing.assert_close(cur.joint_weights(), torch.full((2, 12), 1 / 12))
-    cur.update(0.0, 0.03)
+    cur.update()
     assert cur.episodes[1, 4].item() == pytest.approx(10 * FALL_DECAY)
     assert cur.falls[1, 4].item() == pytest.approx(10 * FALL_DECAY)
     again, _, _ = _curriculum()

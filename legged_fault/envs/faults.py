@@ -25,13 +25,14 @@ class FaultCfg:
     lock_threshold: float = 0.05  # q_thr, rad (paper)
     max_faulty_joints: int = 1  # paper: 1; more faults several joints of an env at once
     onset: tuple[float, float] = (0.0, 0.0)  # s after reset, uniform; (0, 0): faulty from the start (paper)
-    # failure curriculum (paper): q_cen ~ U(q_L, q_U), k_tau ~ U(k_L, k_max), widened when the
-    # task reward per step of the episodes finished since the last update passes the threshold
+    # failure curriculum (paper): q_cen ~ U(q_L, q_U), k_tau ~ U(k_L, k_max), widened when the faulty
+    # episodes drawn from the present ranges earn, on average, this share of the task reward a
+    # full episode can earn (a fall forgoes the rest of its episode's reward)
     curriculum: bool = True
     delta_q: float = 0.05  # rad
     delta_k: float = 0.0125
     k_max: float = 0.25
-    reward_threshold: float = 0.7  # fraction of the task reward's per-step maximum
+    reward_threshold: float = 0.6
     update_interval: int = 24  # policy steps between updates: one rsl-rl iteration at its default
     # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
     # rate instead of being uniform, so the faults the policy still falls with come more often
@@ -121,12 +122,24 @@ class FailureCurriculum:
         self.level = 0  # number of widenings so far
         # decayed counts of finished episodes with each (locked, weakened) x joint fault, and of their falls
         self.episodes, self.falls = torch.zeros(2, 12), torch.zeros(2, 12)
+        # decayed sum and count of the scores of the faulty episodes drawn at the present level
+        self.score_sum, self.score_count = torch.tensor(0.0), torch.tensor(0.0)
 
-    def record(self, kind: torch.Tensor, fell: torch.Tensor) -> None:
-        """Count finished episodes: (n, 12) fault kinds they ran with and (n,) whether they fell."""
+    def record(self, kind: torch.Tensor, fell: torch.Tensor, score: torch.Tensor, drawn_level: torch.Tensor) -> None:
+        """Count finished episodes: (n, 12) fault kinds they ran with, (n,) whether they fell, their
+        task reward as a share of the most a full episode earns, and the level their faults were
+        drawn at. Only the episodes of the present ranges judge them: episodes drawn before the last
+        widening would let the ranges run ahead of what the policy has been tried on."""
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
         self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
         self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
+        judged = (kind != HEALTHY).any(1) & (drawn_level == self.level)
+        self.score_sum += score[judged].sum().cpu()
+        self.score_count += judged.sum().cpu()
+
+    def success(self) -> float:
+        """The faulty episodes' mean score at the present level (0 before one has finished)."""
+        return float(self.score_sum / self.score_count) if self.score_count > 0 else 0.0
 
     def fall_rates(self) -> torch.Tensor:
         """(2, 12) fall rate per (kind, joint), with one fall in two episodes as the prior."""
@@ -138,27 +151,32 @@ class FailureCurriculum:
         share = self.cfg.hard_fault_share
         return (1.0 - share) / 12 + share * rates / rates.sum(1, keepdim=True)
 
-    def update(self, task_reward_per_step: float, max_per_step: float) -> bool:
-        """Age the fall counts; widen once if the finished episodes' task reward per step passed the threshold."""
-        self.episodes.mul_(FALL_DECAY)
-        self.falls.mul_(FALL_DECAY)
-        if not self.cfg.curriculum or task_reward_per_step <= self.cfg.reward_threshold * max_per_step:
+    def update(self) -> bool:
+        """Age the counts; widen once if the faulty episodes of the present level passed the threshold."""
+        for count in (self.episodes, self.falls, self.score_sum, self.score_count):
+            count.mul_(FALL_DECAY)
+        if not self.cfg.curriculum or self.score_count == 0 or self.success() <= self.cfg.reward_threshold:
             return False
         self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
         self.q_high = torch.minimum(self.q_high + self.cfg.delta_q, self.q_max)
         self.k_low = torch.clamp(self.k_low - self.cfg.delta_k, min=0.0)
         self.level += 1
+        self.score_sum.zero_()
+        self.score_count.zero_()
         return True
 
     def state_dict(self) -> dict:
         return {"q_low": self.q_low, "q_high": self.q_high, "k_low": self.k_low, "level": self.level,
-                "episodes": self.episodes, "falls": self.falls}
+                "episodes": self.episodes, "falls": self.falls, "score_sum": self.score_sum,
+                "score_count": self.score_count}
 
     def load_state_dict(self, state: dict) -> None:
         self.q_low, self.q_high = state["q_low"].clone(), state["q_high"].clone()
         self.k_low, self.level = state["k_low"].clone(), int(state["level"])
         if "falls" in state:  # checkpoints from before the weighted draw start it from the prior
             self.episodes, self.falls = state["episodes"].clone(), state["falls"].clone()
+        if "score_sum" in state:  # checkpoints from before the faulty-episode score start it empty
+            self.score_sum, self.score_count = state["score_sum"].clone(), state["score_count"].clone()
 
 
 class JointFaults:
@@ -177,6 +195,7 @@ class JointFaults:
         self.hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
         self.onset = torch.zeros(n, device=dev)
         self.active = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.drawn_level = torch.zeros(n, dtype=torch.long, device=dev)  # curriculum level of each draw
 
     @property
     def vector(self) -> torch.Tensor:
@@ -217,6 +236,7 @@ class JointFaults:
             onset = cfg.onset[0] + (cfg.onset[1] - cfg.onset[0]) * u(n)
         self.kind[env_ids], self.q_cen[env_ids], self.k_tau[env_ids] = kind, q_cen, k_tau
         self.hold[env_ids], self.onset[env_ids] = hold, onset
+        self.drawn_level[env_ids] = self.curriculum.level
         self.active[env_ids] = False
         later = env_ids[onset > 0]  # healthy until their onset; the rest set in at update(), now
         if len(later):

@@ -110,7 +110,7 @@ class FaultLocomotionEnv(VecEnv):
         self.reward_names = list(cfg.rewards.terms)
         self._reward_dt = torch.tensor([t.weight * self.dt for t in cfg.rewards.terms.values()], device=dev)
         self._task_terms = torch.tensor([name in TASK_TERMS for name in self.reward_names], device=dev)
-        self.task_reward_max = float(self._reward_dt[self._task_terms].sum())
+        self.task_reward_max = float(self._reward_dt[self._task_terms].sum())  # per step
 
         zeros = lambda *shape, **kw: torch.zeros(n, *shape, device=dev, **kw)  # noqa: E731
         self.actions, self.last_actions, self.last_last_actions = zeros(12), zeros(12), zeros(12)
@@ -121,7 +121,7 @@ class FaultLocomotionEnv(VecEnv):
         self.spawn_xy = zeros(2)
         self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
         self.episode_lin_vel_error = zeros()  # sum over the episode's steps of |c_xy - v_xy|, m/s
-        self._finished_task_reward, self._finished_episodes, self._unstable_resets = 0.0, 0, 0
+        self._unstable_resets = 0
         self._steps = 0
         self._inference = False  # whether the last step ran under torch.inference_mode (see reset_envs)
         self.history = History(n, cfg.observations.history_length, 45, dev)
@@ -252,7 +252,7 @@ class FaultLocomotionEnv(VecEnv):
         if cfg.auto_reset and len(done_ids):
             self.history.fill(done_ids, observed["policy_now"][done_ids])
         if self._steps % cfg.faults.update_interval == 0:
-            self._update_failure_curriculum()
+            self.faults.curriculum.update()
         self._obs = self._groups(observed)
         return self._obs, rewards, dones.long(), extras
 
@@ -331,7 +331,9 @@ class FaultLocomotionEnv(VecEnv):
             if not self.terrain.is_flat:
                 self.curriculum.update(env_ids, walked, commanded)
             fell = self.episode_length_buf[env_ids] < self.max_episode_length  # ended before its time-out
-            self.faults.curriculum.record(self.faults.kind[env_ids], fell)
+            task = self.episode_sums[env_ids][:, self._task_terms].sum(1)
+            score = task / (self.task_reward_max * self.max_episode_length)
+            self.faults.curriculum.record(self.faults.kind[env_ids], fell, score, self.faults.drawn_level[env_ids])
         origin = self.curriculum.origins(env_ids)
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
         qpos, qvel = self.sim.standing_state(n)
@@ -359,8 +361,6 @@ class FaultLocomotionEnv(VecEnv):
     def _episode_log(self, env_ids: torch.Tensor) -> dict:
         length = self.episode_length_buf[env_ids].clamp(min=1).float()
         sums = self.episode_sums[env_ids]
-        self._finished_task_reward += float((sums[:, self._task_terms].sum(1) / length).sum())
-        self._finished_episodes += len(env_ids)
         # per second of a full episode, as legged_gym logs them
         means = (sums.mean(0) / self.cfg.episode_length).tolist()
         log = {f"Episode_Reward/{name}": value for name, value in zip(self.reward_names, means)}
@@ -368,6 +368,7 @@ class FaultLocomotionEnv(VecEnv):
         cur = self.faults.curriculum
         log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
+        log["Curriculum/fault_success"] = torch.tensor(cur.success())
         log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
         rates = cur.fall_rates()
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
@@ -375,12 +376,6 @@ class FaultLocomotionEnv(VecEnv):
         log["Episode/lin_vel_error"] = (self.episode_lin_vel_error[env_ids] / length).mean()  # per-step mean
         self._unstable_resets = 0
         return log
-
-    def _update_failure_curriculum(self) -> None:
-        if self._finished_episodes:
-            per_step = self._finished_task_reward / self._finished_episodes
-            self.faults.curriculum.update(per_step, self.task_reward_max)
-        self._finished_task_reward, self._finished_episodes = 0.0, 0
 
     def force_faults(self, scenario: FaultScenario | None) -> None:
         """Evaluation: every env gets `scenario` at its resets (None: sample as in training)."""
