@@ -133,8 +133,8 @@ class FailureCurriculum:
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
         self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
         self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
-        judged = (kind != HEALTHY).any(1) & (drawn_level == self.level)
-        self.score_sum += score[judged].sum().cpu()
+        judged = ((kind != HEALTHY).any(1) & (drawn_level == self.level)).float()
+        self.score_sum += (score * judged).sum().cpu()  # a mask, not an index: no extra device sync
         self.score_count += judged.sum().cpu()
 
     def success(self) -> float:
