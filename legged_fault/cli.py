@@ -50,19 +50,22 @@ def _rollout(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from legged_fault.train import DEFAULT_EXPERIMENT, load_experiment, train
+    from legged_fault.train import DEFAULT_EXPERIMENT, load_experiment, resume_cfg, train
 
-    flags = {"variant": args.variant, "task.sim.num_envs": args.num_envs, "max_iterations": args.max_iterations,
-             "task.terrain.preset": args.terrain, "seed": args.seed, "log_dir": args.log_dir, "device": args.device}
+    flags = {"variant": args.variant, "task.sim.num_envs": args.num_envs, "task.terrain.preset": args.terrain,
+             "seed": args.seed, "log_dir": args.log_dir, "device": args.device}
     overrides = {k: v for k, v in flags.items() if v is not None}
     for pair in args.set:
         key, _, value = pair.partition("=")
         if not _:
             raise ConfigError(f"override {pair!r} must be KEY=VALUE, e.g. algorithm.ppo.learning_rate=5e-4")
         overrides[key.strip()] = value.strip()
-    cfg = load_experiment(args.experiment or DEFAULT_EXPERIMENT, overrides)
+    more = {} if args.max_iterations is None else {"max_iterations": args.max_iterations}
+    cfg = load_experiment(args.experiment or DEFAULT_EXPERIMENT, overrides | more)
     if args.variant and not args.log_dir and not args.experiment:
         cfg.log_dir = f"runs/{cfg.variant}_cpu"
+    if args.resume:  # the run's own settings; the experiment only names its folder
+        cfg = resume_cfg(cfg.log_dir, overrides, args.max_iterations)
     train(cfg, resume=args.resume)
 
 
@@ -142,11 +145,13 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--experiment", help="experiments/NAME.yaml or a path (default: cpu)")
     tr.add_argument("--variant", help="dreamflex, no_fault_vector, no_modulation, oracle, ftnet, kim")
     tr.add_argument("--num-envs", type=int)
-    tr.add_argument("--max-iterations", type=int, help="iterations to train (more, with --resume; per phase for kim)")
+    tr.add_argument("--max-iterations", type=int, help="iterations to train (K more, with --resume; per phase for kim)")
     tr.add_argument("--terrain", help="terrain preset")
     tr.add_argument("--seed", type=int)
     tr.add_argument("--log-dir", help="run folder: checkpoints, tensorboard events, config")
-    tr.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --log-dir")
+    tr.add_argument("--resume", action="store_true",
+                    help="continue the run in --log-dir with its config.yaml (flags and --set change it) "
+                         "from its last checkpoint to its planned iterations")
     tr.add_argument("--device", help="cpu, cuda or cuda:N")
     tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
     tr.set_defaults(func=_train)

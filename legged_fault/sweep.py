@@ -21,7 +21,7 @@ from legged_fault.config import ConfigError
 from legged_fault.evaluation.metrics import mean_ci95
 from legged_fault.runners.variants import check_variant
 from legged_fault.tb_logs import read_scalars
-from legged_fault.train import checkpoints, experiment_path, load_experiment, train
+from legged_fault.train import checkpoints, experiment_path, load_experiment, phase_dirs, train, trained
 
 METRICS = {
     "lin_vel_error": "Episode/lin_vel_error",  # m/s, |c_xy - v_xy| averaged over each finished episode
@@ -60,14 +60,12 @@ def run_sweep(path: str) -> Path:
     cfgs = {(v, s): load_experiment(path, {"variant": v, "seed": s, "log_dir": str(out / v / f"seed_{s}")})
             for v, s in runs}  # every config checked before the first run starts
     for i, ((variant, seed), cfg) in enumerate(cfgs.items()):
-        done = checkpoints(cfg.log_dir)
-        last = int(done[-1].stem.split("_")[1]) if done else -1
-        left = cfg.max_iterations - (last + 1)
+        folders = list(phase_dirs(cfg).values())
+        left = cfg.max_iterations - trained(folders[-1])
         print(f"sweep {i + 1}/{len(runs)}: {variant} seed {seed}: "
               + ("done" if left <= 0 else f"{left} iterations"), file=sys.stderr, flush=True)
         if left > 0:
-            cfg.max_iterations = left
-            train(cfg, resume=bool(done))
+            train(cfg, resume=any(checkpoints(d) for d in folders))
     return summarize(out, spec["variants"], [s for _, s in runs[: len(spec["seeds"])]])
 
 

@@ -18,6 +18,7 @@ import torch
 import yaml
 
 import legged_fault
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, apply_overrides, flatten, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
@@ -76,39 +77,71 @@ def code_version() -> str:
     return f"legged_fault {legged_fault.__version__}\ncommit {commit}{' (with local changes)' if dirty else ''}\n"
 
 
-def checkpoints(folder: str) -> list[Path]:
+def checkpoints(folder: str | Path) -> list[Path]:
     found = [(int(m.group(1)), p) for p in Path(folder).glob("model_*.pt") if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
     return [p for _, p in sorted(found)]
+
+
+def trained(folder: str | Path) -> int:
+    """Iterations trained by the last checkpoint in folder (0 without one)."""
+    found = checkpoints(folder)
+    return int(found[-1].stem.removeprefix("model_")) + 1 if found else 0
+
+
+def phase_dirs(cfg: TrainCfg) -> dict[str, Path]:
+    """Each training phase's checkpoint folder, in order (kim's teacher in DIR/teacher)."""
+    log_dir = Path(cfg.log_dir)
+    return {p: log_dir / "teacher" if p == "teacher" else log_dir for p in phases(cfg.variant)}
+
+
+def resume_cfg(folder: str, overrides: dict, more: int | None = None) -> TrainCfg:
+    """The settings a resume of `folder` runs with: the run's own config.yaml, `overrides` on top.
+    It trains on to the run's planned max_iterations, or with `more`, that many past its latest phase."""
+    config = Path(folder) / "config.yaml"
+    if not config.is_file():
+        raise ConfigError(f"nothing to resume: {folder} has no config.yaml (the run folder of `legged-fault train`)")
+    cfg = load_experiment(str(config), overrides | {"log_dir": str(folder)})
+    if more is not None:
+        cfg.max_iterations = max(trained(d) for d in phase_dirs(cfg).values()) + more
+    return cfg
 
 
 def _rank() -> tuple[int, int, int]:
     return int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0")), int(os.getenv("WORLD_SIZE", "1"))
 
 
+def _write_text(path: Path, text: str) -> None:
+    write_atomic(path, lambda f: f.write(text.encode()))
+
+
 def _keep_changed_config(config: Path, plain: dict, until: str) -> None:
     """A resume with other settings (`--set`) says which, and keeps the config the earlier
     iterations ran with as config_until_<iteration>.yaml. Where and how long are not settings."""
-    before, after = flatten(yaml.safe_load(config.read_text())), flatten(plain)
+    text = config.read_text()
+    before, after = flatten(yaml.safe_load(text)), flatten(plain)
     changed = [f"{k}: {before.get(k)} -> {after.get(k)}" for k in after | before
                if k not in ("log_dir", "max_iterations") and before.get(k) != after.get(k)]
     if changed:
         print("resuming with changed settings: " + "; ".join(changed))
-        config.rename(config.with_name(f"config_until_{until}.yaml"))
+        _write_text(config.with_name(f"config_until_{until}.yaml"), text)
 
 
 def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
-    """Train cfg.variant; returns the final checkpoint of each phase."""
+    """Train cfg.variant to cfg.max_iterations per phase; a resume goes on from each phase's last
+    checkpoint. Returns the final checkpoint of each phase."""
     from legged_fault.envs.locomotion_env import FaultLocomotionEnv
-    from legged_fault.runners.runner import FaultRunner
+    from legged_fault.runners.runner import FaultRunner, check_checkpoint, obs_layout, read_checkpoint
 
     rank, local_rank, world = _rank()
     device = f"cuda:{local_rank}" if cfg.device.startswith("cuda") and world > 1 else cfg.device
-    log_dir = Path(cfg.log_dir)
-    phase_dirs = {p: str(log_dir / "teacher") if p == "teacher" else str(log_dir) for p in phases(cfg.variant)}
-    if not resume and any(checkpoints(d) for d in phase_dirs.values()):
+    log_dir, folders = Path(cfg.log_dir), phase_dirs(cfg)
+    if not resume and any(checkpoints(d) for d in folders.values()):
         raise ConfigError(f"{log_dir} already holds checkpoints: pass --resume to continue, or another --log-dir")
-    if resume and not any(checkpoints(d) for d in phase_dirs.values()):
+    if resume and not any(checkpoints(d) for d in folders.values()):
         raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir}")
+    if resume and trained(list(folders.values())[-1]) >= cfg.max_iterations:
+        raise ConfigError(f"{log_dir} has trained its {cfg.max_iterations} iterations: "
+                          "pass --max-iterations K to train K more")
     cfg.task.device, cfg.task.seed = device, cfg.seed + rank  # each rank steps its own envs
     cfg.task.faults.update_interval = cfg.algorithm.num_steps_per_env  # the failure curriculum: once an iteration
     cfg.task.observations.history_length = history_length(cfg.variant, cfg.task.observations.history_length)
@@ -116,29 +149,35 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     env = FaultLocomotionEnv(cfg.task)
     if cfg.algorithm.mirror_augmentation:
         env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
+    if resume:  # another variant or observation layout is refused before the run folder changes
+        phase, last = [(p, checkpoints(d)[-1]) for p, d in folders.items() if checkpoints(d)][-1]
+        check_checkpoint(read_checkpoint(str(last)), str(last), cfg.variant, phase, obs_layout(env.get_observations()))
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)
         config, plain = log_dir / "config.yaml", to_plain(cfg)
         if resume and config.is_file():
-            last = [c for d in phase_dirs.values() for c in checkpoints(d)][-1]
             _keep_changed_config(config, plain, last.stem.removeprefix("model_"))
-        config.write_text(yaml.safe_dump(plain, sort_keys=False))
-        (log_dir / "version.txt").write_text(code_version())
+        _write_text(config, yaml.safe_dump(plain, sort_keys=False))
+        _write_text(log_dir / "version.txt", code_version())
     if rank == 0 and cfg.algorithm.mixed_precision == "auto":
         print(f"algorithm.mixed_precision=auto: {'bfloat16' if use_bfloat16('auto', device) else 'float32'} "
               f"updates on {device}")
-    finals = []
-    for phase, folder in phase_dirs.items():
-        runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase, device), folder if rank == 0 else None,
-                             device, cfg.variant, phase)
+    finals, names = [], list(folders)
+    for i, (phase, folder) in enumerate(folders.items()):
+        own = checkpoints(folder) if resume else []
+        # a phase is done at its planned iterations, and a teacher once its student has begun
+        if own and (trained(folder) >= cfg.max_iterations or any(checkpoints(folders[p]) for p in names[i + 1:])):
+            finals.append(own[-1])
+            continue
+        runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase, device),
+                             str(folder) if rank == 0 else None, device, cfg.variant, phase)
         runner.add_git_repo_to_log(legged_fault.__file__)
-        own = checkpoints(folder)
-        if resume and own:
+        if own:
             runner.load(str(own[-1]))
         elif phase == "student":
-            runner.load_teacher(str(checkpoints(phase_dirs["teacher"])[-1]))
-        runner.learn(cfg.max_iterations)
-        finals.append(Path(folder) / f"model_{runner.current_learning_iteration}.pt")
+            runner.load_teacher(str(checkpoints(folders["teacher"])[-1]))
+        runner.learn(cfg.max_iterations - runner.current_learning_iteration)
+        finals.append(folder / f"model_{runner.current_learning_iteration}.pt")
     return finals
 
 

@@ -174,6 +174,6 @@ def test_mirrored_training_saves_and_resumes(tmp_path):
 
     overrides = {"algorithm.mirror_augmentation": True}
     assert [p.name for p in train(small_cfg(tmp_path, **overrides))] == ["model_1.pt"]
-    assert [p.name for p in train(small_cfg(tmp_path, **overrides), resume=True)] == ["model_3.pt"]
+    assert [p.name for p in train(small_cfg(tmp_path, **overrides, max_iterations=4), resume=True)] == ["model_3.pt"]
     ckpt = torch.load(tmp_path / "dreamflex" / "model_3.pt", weights_only=False)
     assert ckpt["train_cfg"]["algorithm"]["symmetry_cfg"] == symmetry_cfg()  # strings only, no env inside

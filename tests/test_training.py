@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import re
 import socket
+from pathlib import Path
 
 import pytest
 import torch
@@ -183,11 +185,14 @@ def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
     # the resolved config is an experiment file of its own: it gives back this run's config
     assert to_plain(load_experiment(str(run / "config.yaml"))) == to_plain(cfg)
     assert list(run.glob("events.out.tfevents*"))
-    again = train(small_cfg(tmp_path, variant), resume=True)
-    assert [p.name for p in again] == ["model_3.pt"] * len(phases(variant))
+    # the resume takes the run's settings from its config.yaml, not the default experiment's (1024 envs)
+    assert cli.main(["train", "--log-dir", str(run), "--resume", "--max-iterations", "2"]) == 0
     names = [p.name for p in checkpoints(str(run))]
     assert names == ["model_0.pt", "model_1.pt", "model_2.pt", "model_3.pt"]  # no iteration repeated
     assert not list(run.glob("config_until_*"))  # the same settings: one config
+    assert load_experiment(str(run / "config.yaml")).max_iterations == 4  # the run's total from now on
+    if variant == "kim":  # the teacher is not trained again once its student has begun
+        assert [p.name for p in checkpoints(str(run / "teacher"))] == ["model_0.pt", "model_1.pt"]
     ckpt = torch.load(run / "model_3.pt", weights_only=False)
     assert ckpt["iter"] == 3 and ckpt["variant"] == variant
     assert "failure" in ckpt["env_state"]
@@ -204,27 +209,63 @@ def test_a_checkpoint_without_the_env_step_count_resumes_at_its_iteration(tmp_pa
     assert ckpt["env_state"]["steps"] == 2 * steps  # iterations 0 and 1
     del ckpt["env_state"]["steps"]  # as written before the count was saved
     torch.save(ckpt, last)
-    train(small_cfg(tmp_path), resume=True)
+    train(small_cfg(tmp_path, max_iterations=4), resume=True)
     assert torch.load(tmp_path / "dreamflex" / "model_3.pt", weights_only=False)["env_state"]["steps"] == 4 * steps
+
+
+def test_a_killed_run_resumes_to_its_planned_iterations_and_no_further(tmp_path, capsys):
+    train(small_cfg(tmp_path, max_iterations=3))
+    run = tmp_path / "dreamflex"
+    (run / "model_2.pt").unlink()  # killed after iteration 1
+    assert cli.main(["train", "--log-dir", str(run), "--resume"]) == 0
+    assert [p.name for p in checkpoints(str(run))] == ["model_0.pt", "model_1.pt", "model_2.pt"]
+    assert torch.load(run / "model_2.pt", weights_only=False)["env_state"]["steps"] == 3 * SMALL["algorithm.num_steps_per_env"]
+    capsys.readouterr()
+    assert cli.main(["train", "--log-dir", str(run), "--resume"]) == 2
+    assert capsys.readouterr().err == (f"legged-fault: error: {run} has trained its 3 iterations: "
+                                       "pass --max-iterations K to train K more\n")
+    assert cli.main(["train", "--log-dir", str(tmp_path / "none"), "--resume"]) == 2
+    assert "nothing to resume" in capsys.readouterr().err
+
+
+def test_kim_killed_in_either_phase_resumes_where_it_stopped(tmp_path):
+    cfg = small_cfg(tmp_path, "kim")
+    train(cfg)
+    run = tmp_path / "kim"
+    (run / "teacher" / "model_1.pt").unlink()  # killed in the teacher phase
+    for ckpt in checkpoints(str(run)):
+        ckpt.unlink()
+    train(small_cfg(tmp_path, "kim"), resume=True)
+    assert [p.name for p in checkpoints(str(run / "teacher"))] == ["model_0.pt", "model_1.pt"]
+    assert [p.name for p in checkpoints(str(run))] == ["model_0.pt", "model_1.pt"]
+    teacher = (run / "teacher" / "model_1.pt").stat().st_mtime_ns
+    (run / "model_1.pt").unlink()  # killed in the student phase: the teacher is done
+    assert [p.name for p in train(small_cfg(tmp_path, "kim"), resume=True)] == ["model_1.pt", "model_1.pt"]
+    assert (run / "teacher" / "model_1.pt").stat().st_mtime_ns == teacher
+    assert (run / "model_1.pt").is_file()
 
 
 def test_a_resume_with_changed_settings_says_so_and_keeps_the_earlier_config(tmp_path, capsys):
     train(small_cfg(tmp_path))
     capsys.readouterr()
-    train(small_cfg(tmp_path, **{"task.rewards.fall_penalty": -2.0, "max_iterations": 1}), resume=True)
+    run = tmp_path / "dreamflex"
+    assert cli.main(["train", "--log-dir", str(run), "--resume", "--max-iterations", "1",
+                     "--set", "task.rewards.fall_penalty=-2"]) == 0
     out = capsys.readouterr().out
     assert "resuming with changed settings: task.rewards.fall_penalty: 0.0 -> -2.0\n" in out
-    run = tmp_path / "dreamflex"
     assert load_experiment(str(run / "config_until_1.yaml")).task.rewards.fall_penalty == 0.0
     assert load_experiment(str(run / "config.yaml")).task.rewards.fall_penalty == -2.0
 
 
-def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path):
+def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path, capsys):
     cfg = small_cfg(tmp_path, "dreamflex")
     train(cfg)
-    other = small_cfg(tmp_path, "no_modulation", log_dir=str(tmp_path / "dreamflex"))
-    with pytest.raises(ConfigError, match="variant 'dreamflex'.*not 'no_modulation'"):
-        train(other, resume=True)
+    run = str(tmp_path / "dreamflex")
+    assert cli.main(["train", "--log-dir", run, "--resume", "--variant", "no_modulation", "--max-iterations", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search("variant 'dreamflex'.*not 'no_modulation'", err)
+    # refused before the run folder changes: its config still says what its checkpoints are
+    assert load_experiment(run + "/config.yaml").variant == "dreamflex" and not list(Path(run).glob("config_until_*"))
     longer = small_cfg(tmp_path, "dreamflex", **{"task.observations.history_length": 6})
     env = FaultLocomotionEnv(longer.task)
     with pytest.raises(ConfigError, match="expects observation groups"):
