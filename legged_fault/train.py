@@ -135,11 +135,13 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     rank, local_rank, world = _rank()
     device = f"cuda:{local_rank}" if cfg.device.startswith("cuda") and world > 1 else cfg.device
     log_dir, folders = Path(cfg.log_dir), phase_dirs(cfg)
-    if not resume and any(checkpoints(d) for d in folders.values()):
+    names = list(folders)
+    found = {p: checkpoints(d) for p, d in folders.items()}  # as the run starts
+    if not resume and any(found.values()):
         raise ConfigError(f"{log_dir} already holds checkpoints: pass --resume to continue, or another --log-dir")
-    if resume and not any(checkpoints(d) for d in folders.values()):
+    if resume and not any(found.values()):
         raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir}")
-    if resume and trained(list(folders.values())[-1]) >= cfg.max_iterations:
+    if resume and trained(folders[names[-1]]) >= cfg.max_iterations:
         raise ConfigError(f"{log_dir} has trained its {cfg.max_iterations} iterations: "
                           "pass --max-iterations K to train K more")
     cfg.task.device, cfg.task.seed = device, cfg.seed + rank  # each rank steps its own envs
@@ -150,7 +152,7 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     if cfg.algorithm.mirror_augmentation:
         env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
     if resume:  # another variant or observation layout is refused before the run folder changes
-        phase, last = [(p, checkpoints(d)[-1]) for p, d in folders.items() if checkpoints(d)][-1]
+        phase, last = [(p, c[-1]) for p, c in found.items() if c][-1]
         check_checkpoint(read_checkpoint(str(last)), str(last), cfg.variant, phase, obs_layout(env.get_observations()))
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -162,11 +164,11 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     if rank == 0 and cfg.algorithm.mixed_precision == "auto":
         print(f"algorithm.mixed_precision=auto: {'bfloat16' if use_bfloat16('auto', device) else 'float32'} "
               f"updates on {device}")
-    finals, names = [], list(folders)
+    finals = []
     for i, (phase, folder) in enumerate(folders.items()):
-        own = checkpoints(folder) if resume else []
+        own = found[phase]
         # a phase is done at its planned iterations, and a teacher once its student has begun
-        if own and (trained(folder) >= cfg.max_iterations or any(checkpoints(folders[p]) for p in names[i + 1:])):
+        if own and (trained(folder) >= cfg.max_iterations or any(found[p] for p in names[i + 1:])):
             finals.append(own[-1])
             continue
         runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase, device),
