@@ -82,10 +82,14 @@ def checkpoints(folder: str | Path) -> list[Path]:
     return [p for _, p in sorted(found)]
 
 
+def _iterations(found: list[Path]) -> int:
+    """Iterations trained by the last of these sorted checkpoints (0 without one)."""
+    return int(found[-1].stem.removeprefix("model_")) + 1 if found else 0
+
+
 def trained(folder: str | Path) -> int:
     """Iterations trained by the last checkpoint in folder (0 without one)."""
-    found = checkpoints(folder)
-    return int(found[-1].stem.removeprefix("model_")) + 1 if found else 0
+    return _iterations(checkpoints(folder))
 
 
 def phase_dirs(cfg: TrainCfg) -> dict[str, Path]:
@@ -141,7 +145,7 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
         raise ConfigError(f"{log_dir} already holds checkpoints: pass --resume to continue, or another --log-dir")
     if resume and not any(found.values()):
         raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir}")
-    if resume and trained(folders[names[-1]]) >= cfg.max_iterations:
+    if resume and _iterations(found[names[-1]]) >= cfg.max_iterations:
         raise ConfigError(f"{log_dir} has trained its {cfg.max_iterations} iterations: "
                           "pass --max-iterations K to train K more")
     cfg.task.device, cfg.task.seed = device, cfg.seed + rank  # each rank steps its own envs
@@ -168,7 +172,7 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     for i, (phase, folder) in enumerate(folders.items()):
         own = found[phase]
         # a phase is done at its planned iterations, and a teacher once its student has begun
-        if own and (trained(folder) >= cfg.max_iterations or any(found[p] for p in names[i + 1:])):
+        if own and (_iterations(own) >= cfg.max_iterations or any(found[p] for p in names[i + 1:])):
             finals.append(own[-1])
             continue
         runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase, device),
