@@ -80,7 +80,7 @@ def _eval_ate(args: argparse.Namespace) -> None:
 
     evaluate_ate(args.checkpoint, num_envs=args.num_envs, terrain=args.terrain, command=args.command,
                  seconds=args.seconds, scenarios=args.scenario, seed=args.seed, json_out=args.json,
-                 markdown_out=args.markdown, overrides=args.set)
+                 markdown_out=args.markdown, overrides=args.set, true_inputs=args.true_inputs)
 
 
 def _eval_transition(args: argparse.Namespace) -> None:
@@ -195,6 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--json", metavar="FILE.json")
     ea.add_argument("--markdown", metavar="FILE.md")
     ea.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
+    ea.add_argument("--true-inputs", default="", metavar="NAMES",
+                    help="feed the policy the true lin_vel and/or fault (comma-separated) instead of its estimates")
     ea.set_defaults(func=_eval_ate)
     et = ev.add_parser("transition", help="paper Fig. 6: a joint fails in mid-walk")
     et.add_argument("--checkpoint", required=True)

@@ -31,7 +31,7 @@ from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES
 from legged_fault.atomic_io import write_atomic
 from legged_fault.modules.actors import EstimatorActor
 from legged_fault.modules.femnet import OBS_DIM
-from legged_fault.runners.policy_io import LoadedPolicy, read_policy_checkpoint
+from legged_fault.runners.policy_io import LoadedPolicy, layout_policy, read_policy_checkpoint
 
 FILES = {"onnx": "policy.onnx", "jit": "policy.pt"}
 METADATA = "policy.json"
@@ -66,7 +66,7 @@ class DeployedPolicy(nn.Module):
         self.output_names = ["actions"]
         if isinstance(model, EstimatorActor):
             self.output_names.append("lin_vel")
-            if getattr(model.estimator, "estimate_fault", False):
+            if "fault" in model.estimated_inputs:
                 self.output_names.append("fault_prob")
         self.eval()
 
@@ -79,12 +79,6 @@ class DeployedPolicy(nn.Module):
             return (actions,)
         est = self.model.last_estimate  # set by that forward: the estimator is not run twice
         return (actions, est.lin_vel) + ((est.fault_prob,) if len(self.output_names) == 3 else ())
-
-
-def layout_policy(ckpt: dict) -> LoadedPolicy:
-    """The checkpoint's policy, built from the observation layout it records (no env needed)."""
-    obs = TensorDict({group: torch.zeros(1, size) for group, size in ckpt["obs_layout"].items()}, batch_size=[1])
-    return LoadedPolicy(ckpt, obs)
 
 
 def to_onnx(module: DeployedPolicy) -> bytes:

@@ -11,8 +11,10 @@ import rerun as rr
 from torch.utils.tensorboard import SummaryWriter
 
 from legged_fault import cli
+from legged_fault.config import ConfigError
 from legged_fault.evaluation.ate import DEFAULT_SCENARIOS
 from legged_fault.evaluation.transition import transition_metrics, until_fall
+from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 
 ONE_THREAD = ["--set", "sim.threads=1"]
 # the fractal preset cut down to one row of tiles: the real heightfield, a fraction of the build time
@@ -48,6 +50,28 @@ def test_ate_reports_all_25_scenarios(tmp_path, tiny_checkpoint, capsys):
     assert table == capsys.readouterr().out.strip() + "\n"
     assert "locked front calf" in table and "weakened rear hip" in table
     assert sum(line.startswith("| FR_calf:") for line in table.splitlines()) == 2
+
+
+def test_ate_with_the_true_fault_vector_fed_to_the_policy(tmp_path, tiny_checkpoint, capsys):
+    out = tmp_path / "ate.json"
+    argv = ["eval", "ate", "--checkpoint", str(tiny_checkpoint), "--num-envs", "4", "--seconds", "0.2",
+            "--scenario", "FR_calf:locked", "--true-inputs", "fault", "--json", str(out), *ONE_THREAD, *SMALL_FRACTAL]
+    assert cli.main(argv) == 0
+    report = json.loads(out.read_text())
+    assert report["protocol"]["true_inputs"] == ["fault"]
+    assert "the policy fed the true fault instead of its estimates" in capsys.readouterr().out
+    assert 0 <= report["scenarios"][0]["fault_f1"] <= 1  # the scores stay the estimator's
+
+
+@pytest.mark.parametrize("variant, names, words", [
+    ("no_fault_vector", ("fault",), ["'fault'", "no_fault_vector", "allowed: lin_vel"]),
+    ("oracle", ("lin_vel",), ["'lin_vel'", "oracle", "estimates nothing"]),
+])
+def test_true_inputs_a_variant_does_not_estimate_are_refused(tiny_run, variant, names, words):
+    with pytest.raises(ConfigError) as error:
+        layout_policy(read_policy_checkpoint(str(tiny_run(variant))), names)
+    for word in words:
+        assert word in str(error.value), (word, str(error.value))
 
 
 def test_transition_writes_a_figure_and_its_numbers(tmp_path, tiny_checkpoint):
@@ -129,6 +153,7 @@ def corrupt_checkpoint(tmp_path):
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--scenario", "FR_calf:frozen"], ["unknown fault kind", "weakened"]),
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--json", "{tmp}/x.txt"], ["--json", ".json"]),
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--terrain", "moon"], ["moon", "fractal"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--true-inputs", "speed"], ["'speed'", "lin_vel, fault"]),
     (["eval", "transition"], ["--checkpoint", "{corrupt}", "--out", "{tmp}/t.png"], ["cannot load checkpoint"]),
     (["eval", "transition"], ["--checkpoint", "{ckpt}", "--out", "{tmp}/t.png", "--fault", "none"],
      ["needs a joint fault"]),

@@ -10,8 +10,7 @@ from tensordict import TensorDict
 
 from legged_fault import cli
 from legged_fault.envs.robot import JOINT_NAMES
-from legged_fault.export import layout_policy
-from legged_fault.runners.policy_io import read_policy_checkpoint
+from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 
 HISTORY = 5 * 45
 pytestmark = pytest.mark.filterwarnings("ignore:.*torch.jit.*:DeprecationWarning")  # loading the .pt here

@@ -175,6 +175,28 @@ def test_estimator_is_trained_by_its_own_loss_only(tmp_path):
     assert any(not torch.equal(before[k], v) for k, v in alg.actor.estimator.state_dict().items())
 
 
+def test_true_inputs_replace_the_estimates_the_policy_is_fed(tmp_path):
+    runner = make_runner(small_cfg(tmp_path))
+    actor, obs = runner.alg.actor, runner.env.get_observations()
+    n, est = actor.obs_dim, actor.estimate(obs)
+    estimated = actor.get_latent(obs)
+    actor.true_inputs = frozenset({"fault"})
+    fed = actor.get_latent(obs)
+    assert torch.equal(fed[:, : n + 3], estimated[:, : n + 3])  # o_t and the velocity estimate
+    assert torch.equal(fed[:, n + 3 : n + 15], obs["fault"]) and obs["fault"].any()
+    assert torch.allclose(fed[:, n + 15 :], actor.estimator.modulated(est.z_mean, obs["fault"]))  # FiLM of the truth
+    actor.true_inputs = frozenset({"lin_vel", "fault"})
+    assert torch.equal(actor.get_latent(obs)[:, n : n + 3], obs["base_lin_vel"])
+
+
+def test_bootstrapping_feeds_the_truth_for_its_iterations_only(tmp_path):
+    runner = make_runner(small_cfg(tmp_path, **{"algorithm.estimator.bootstrap_iterations": 1}))
+    assert runner.alg.actor.true_inputs == {"lin_vel", "fault"}
+    rollout(runner)
+    runner.alg.update()
+    assert runner.alg.actor.true_inputs == frozenset()
+
+
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
     cfg = small_cfg(tmp_path, variant)

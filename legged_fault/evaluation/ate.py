@@ -30,7 +30,7 @@ from legged_fault.atomic_io import write_atomic
 from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, false_positive_rate, fault_metrics,
                                              mean_ci95, survival_rate)
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
-from legged_fault.runners.policy_io import read_policy_checkpoint
+from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 
 DEFAULT_SCENARIOS = ("none", *(f"{j}:locked" for j in JOINT_NAMES), *(f"{j}:weakened" for j in JOINT_NAMES))
 SETTLE_FRACTION = 0.1  # the fault metrics skip the run's first tenth (1 s of 10): the estimator's start-up
@@ -103,6 +103,8 @@ def markdown(report: dict) -> str:
     title = (f"ATE of {report['checkpoint']} ({report['variant']}, iteration {report['iteration']}): "
              f"{p['num_envs']} envs, terrain {p['terrain']}, command {p['command']}, {p['seconds']} s; "
              "mean +- 95% interval over envs")
+    if p["true_inputs"]:
+        title += f"; the policy fed the true {', '.join(p['true_inputs'])} instead of its estimates"
     lines = [title, "", *paper_table(report), "", *scenario_table(report["scenarios"])]
     return "\n".join(lines) + "\n"
 
@@ -110,11 +112,16 @@ def markdown(report: dict) -> str:
 def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal", command: str = "1.0,0,0",
                  seconds: float = 10.0, scenarios: list[str] | None = None, seed: int = 0,
                  json_out: str | None = None, markdown_out: str | None = None,
-                 overrides: list[str] | None = None) -> dict:
-    """Check every input, run each scenario, print the tables and write the files atomically."""
+                 overrides: list[str] | None = None, true_inputs: str = "") -> dict:
+    """Check every input, run each scenario, print the tables and write the files atomically.
+    `true_inputs` ("lin_vel", "fault" or both, comma-separated) feeds the policy those true values
+    instead of its estimator's, which tells the estimator's share of the error from the policy's;
+    the fault-estimate scores stay the estimator's."""
     json_path = check_out_path("--json", json_out, (".json",)) if json_out else None
     md_path = check_out_path("--markdown", markdown_out, (".md",)) if markdown_out else None
     ckpt = read_policy_checkpoint(checkpoint)
+    truth = tuple(name.strip() for name in true_inputs.split(",") if name.strip())
+    layout_policy(ckpt, truth)  # a true input the variant does not estimate fails here, before any simulation
     velocity = parse_command(command)
     cfg = eval_task(ckpt, num_envs, terrain, seconds, seed, overrides)
     # start on every row of tiles, not only the first: fewer robots walk off the grid onto its flat border
@@ -124,7 +131,7 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     results = []
     for i, (name, faults) in enumerate(zip(names, parsed)):
         started = time.perf_counter()
-        _, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, faults, velocity, seconds)
+        _, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, faults, velocity, seconds, truth)
         results.append(scenario_result(name, faults, arrays))
         print(f"eval ate: {i + 1}/{len(names)} {name}: ATE {_cell(results[-1]['ate'])} m/s, survival "
               f"{results[-1]['survival']:.2f} ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
@@ -132,7 +139,7 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     report = {"checkpoint": checkpoint, "variant": ckpt["variant"], "iteration": ckpt["iter"],
               "mean_ate": statistics.fmean(fault_ates) if fault_ates else None,  # over the fault scenarios
               "protocol": {"num_envs": num_envs, "terrain": terrain, "command": list(velocity), "seconds": seconds,
-                           "seed": seed, "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
+                           "seed": seed, "true_inputs": list(truth), "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
               "scenarios": results}
     text = markdown(report)
     print(text, end="")

@@ -38,12 +38,12 @@ def scenario(specs: list[str], onset: float, cfg: TaskCfg) -> FaultScenario:
 
 
 def rollout_checkpoint(path: str, ckpt: dict, cfg: TaskCfg, faults: FaultScenario,
-                       command: tuple[float, float, float], seconds: float
+                       command: tuple[float, float, float], seconds: float, true_inputs: tuple[str, ...] = ()
                        ) -> tuple[FaultLocomotionEnv, dict[str, np.ndarray]]:
     """A fresh env per call, built from the same config and seed: every scenario starts from the
     same spawn spots and physical variation. Returns the env and legged_fault.rollout's arrays."""
     env = build_env(cfg, faults, command)
-    policy = load_policy(path, env, ckpt=ckpt)
+    policy = load_policy(path, env, ckpt=ckpt, true_inputs=true_inputs)
     return env, run(env, policy, max(1, int(round(seconds / env.dt))))
 
 

@@ -16,6 +16,10 @@ from tensordict import TensorDict
 
 from legged_fault.modules.femnet import Estimate
 
+# estimates whose true values (observation groups of the same name) may stand in: bootstrapping in
+# training, and evaluation with the true v_t or f_t to tell the estimator's error from the policy's
+TRUE_INPUTS = {"lin_vel": "base_lin_vel", "fault": "fault"}
+
 
 class _HistoryMixin:
     obs_normalizer: torch.nn.Module
@@ -38,11 +42,16 @@ class EstimatorActor(_HistoryMixin, MLPModel):
         super().__init__(obs, obs_groups, obs_set, output_dim, **mlp_cfg)
         self.estimator = est
         self.history_group = history_group
-        self.use_true_estimates = False  # bootstrapping: feed the true v_t, f_t instead of the estimates
+        self.true_inputs: frozenset[str] = frozenset()  # keys of TRUE_INPUTS fed true, not estimated
         self.last_estimate: Estimate | None = None
 
     def _get_latent_dim(self) -> int:
         return self.obs_dim + self._feature_dim
+
+    @property
+    def estimated_inputs(self) -> tuple[str, ...]:
+        """The keys of TRUE_INPUTS this actor's estimator gives the policy."""
+        return ("lin_vel", "fault") if self.estimator.estimate_fault else ("lin_vel",)
 
     def estimate(self, obs: TensorDict) -> Estimate:
         return self.estimator(self.normalized_history(obs))
@@ -51,8 +60,8 @@ class EstimatorActor(_HistoryMixin, MLPModel):
         o = super().get_latent(obs, masks, hidden_state)
         with torch.no_grad():  # the PPO loss never reaches the estimator
             est = self.estimate(obs)
-            truth = (obs["base_lin_vel"], obs["fault"]) if self.use_true_estimates else (None, None)
-            features = self.estimator.features(est, *truth)
+            truth = {key: obs[group] for key, group in TRUE_INPUTS.items() if key in self.true_inputs}
+            features = self.estimator.features(est, **truth)
         self.last_estimate = est
         return torch.cat([o, features], dim=-1)
 

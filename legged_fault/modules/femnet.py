@@ -78,7 +78,7 @@ class FEMNet(nn.Module):
         return (1.0 + gamma[..., : self.latent_dim]) * z + gamma[..., self.latent_dim :]
 
     def features(self, est: Estimate, lin_vel: torch.Tensor | None = None, fault: torch.Tensor | None = None) -> torch.Tensor:
-        """[v, f, z~] for the policy; true v/f may stand in for the estimates (bootstrapping)."""
+        """[v, f, z~] for the policy; true v/f may stand in for the estimates (bootstrapping, evaluation)."""
         v = est.lin_vel if lin_vel is None else lin_vel
         if not self.estimate_fault:
             return torch.cat([v, est.z_mean], dim=-1)

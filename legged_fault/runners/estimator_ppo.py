@@ -18,7 +18,7 @@ from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
 from tensordict import TensorDict
 
 from legged_fault.evaluation.metrics import fault_metrics
-from legged_fault.modules.actors import EstimatorActor
+from legged_fault.modules.actors import TRUE_INPUTS, EstimatorActor
 from legged_fault.modules.femnet import Targets
 from legged_fault.runners.mirror import NEXT_OBS, MirrorPPO
 
@@ -41,7 +41,7 @@ class EstimatorPPO(MirrorPPO):
         self._sync_bootstrap()
 
     def _sync_bootstrap(self) -> None:
-        self._raw_actor.use_true_estimates = self.iteration < self.bootstrap_iterations
+        self._raw_actor.true_inputs = frozenset(TRUE_INPUTS if self.iteration < self.bootstrap_iterations else ())
 
     def process_env_step(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
         est = self._raw_actor.last_estimate  # from act() on the observation of this transition

@@ -12,9 +12,10 @@ from legged_fault.runners.runner import obs_layout, read_checkpoint
 
 
 class LoadedPolicy:
-    """The deterministic policy (the action mean) of a checkpoint, in eval mode."""
+    """The deterministic policy (the action mean) of a checkpoint, in eval mode; `true_inputs`
+    (keys of actors.TRUE_INPUTS) feeds it those true values instead of its estimator's."""
 
-    def __init__(self, ckpt: dict, obs: TensorDict, device: str = "cpu"):
+    def __init__(self, ckpt: dict, obs: TensorDict, device: str = "cpu", true_inputs: tuple[str, ...] = ()):
         self.variant, self.phase = ckpt["variant"], ckpt.get("phase", "rl")
         cfg = ckpt["train_cfg"]
         role = "student" if self.phase == "student" else "actor"
@@ -23,6 +24,13 @@ class LoadedPolicy:
         self.model.load_state_dict(ckpt[f"{role}_state_dict"])
         self.model.eval()
         self.iteration = ckpt["iter"]
+        if true_inputs:
+            estimated = self.model.estimated_inputs if isinstance(self.model, EstimatorActor) else ()
+            unknown = [name for name in true_inputs if name not in estimated]
+            if unknown:
+                raise ConfigError(f"true input {unknown[0]!r} is not an estimate of variant {self.variant!r}; "
+                                  f"allowed: {', '.join(estimated) or 'none (it estimates nothing)'}")
+            self.model.true_inputs = frozenset(true_inputs)
 
     @torch.no_grad()
     def act(self, obs: TensorDict) -> torch.Tensor:
@@ -48,7 +56,14 @@ def read_policy_checkpoint(path: str, device: str = "cpu") -> dict:
     return ckpt
 
 
-def load_policy(path: str, env, device: str = "cpu", ckpt: dict | None = None) -> LoadedPolicy:
+def layout_policy(ckpt: dict, true_inputs: tuple[str, ...] = ()) -> LoadedPolicy:
+    """The checkpoint's policy, built from the observation layout it records (no env needed)."""
+    obs = TensorDict({group: torch.zeros(1, size) for group, size in ckpt["obs_layout"].items()}, batch_size=[1])
+    return LoadedPolicy(ckpt, obs, true_inputs=true_inputs)
+
+
+def load_policy(path: str, env, device: str = "cpu", ckpt: dict | None = None,
+                true_inputs: tuple[str, ...] = ()) -> LoadedPolicy:
     """The checkpoint's policy for `env`; `ckpt`: the checkpoint already read from `path`."""
     ckpt = read_policy_checkpoint(path, device) if ckpt is None else ckpt
     obs = env.get_observations()
@@ -56,4 +71,4 @@ def load_policy(path: str, env, device: str = "cpu", ckpt: dict | None = None) -
     if ckpt["obs_layout"] != layout:
         raise ConfigError(f"checkpoint {path!r} expects observation groups {ckpt['obs_layout']}, the env gives "
                           f"{layout}: build the env as it was trained (e.g. its history length)")
-    return LoadedPolicy(ckpt, obs.to(device), device)
+    return LoadedPolicy(ckpt, obs.to(device), device, true_inputs)
