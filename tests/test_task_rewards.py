@@ -224,12 +224,13 @@ def test_step_reward_is_the_weighted_sum_times_dt_and_every_episode_sum_is_logge
     seen: dict[str, torch.Tensor] = {}
     cfg.rewards.terms = _recording(cfg.rewards.terms, seen)
     env = FaultLocomotionEnv(cfg)
-    logs, totals = [], torch.zeros(4)
+    logs, totals, outweighed = [], torch.zeros(4), torch.zeros(4)
     for a in random_actions(10, 4):
         _, rewards, dones, extras = env.step(a)
         expected = sum(seen[name] * weights[name] * env.dt for name in weights)
         torch.testing.assert_close(rewards, expected, rtol=1e-5, atol=1e-7)
         totals += rewards
+        outweighed += expected < 0
         if dones.any():
             logs.append(extras["log"])
     assert len(logs) == 1  # all four episodes time out together after 10 steps
@@ -238,6 +239,8 @@ def test_step_reward_is_the_weighted_sum_times_dt_and_every_episode_sum_is_logge
     logged = sum(float(log[f"Episode_Reward/{name}"]) for name in weights)
     # the log is per second of a full episode, averaged over the finished envs
     assert logged == pytest.approx(float(totals.mean()) / cfg.episode_length, rel=1e-4)
+    # the share of each episode's steps whose penalties outweighed the rest, averaged over the envs
+    assert 0 < float(log["Episode/outweighed_share"]) == pytest.approx(float(outweighed.mean()) / 10)
 
 
 def test_only_positive_clips_the_step_reward_at_zero():
@@ -245,6 +248,27 @@ def test_only_positive_clips_the_step_reward_at_zero():
     for a in random_actions(10, 8) * 3:
         _, rewards, _, _ = env.step(a)
         assert (rewards >= 0).all()
+
+
+def test_negative_sigma_scales_the_positive_terms_by_the_exponential_of_the_penalties():
+    cfg = task_cfg(8)
+    cfg.rewards.negative_sigma = 0.5
+    weights = {name: t.weight for name, t in cfg.rewards.terms.items()}
+    seen: dict[str, torch.Tensor] = {}
+    cfg.rewards.terms = _recording(cfg.rewards.terms, seen)
+    env = FaultLocomotionEnv(cfg)
+    outweighed = 0
+    for a in random_actions(10, 8) * 3:
+        _, rewards, _, _ = env.step(a)
+        values = torch.stack([seen[name] * weights[name] * env.dt for name in weights], 1)
+        positive, penalties = values.clamp(min=0).sum(1), values.clamp(max=0).sum(1)
+        torch.testing.assert_close(rewards, positive * torch.exp(penalties / (env.dt * 0.5)), rtol=1e-5, atol=1e-8)
+        # where the penalties outweigh the tracking the clip would pay 0 whatever they were;
+        # here the reward still falls with them
+        clipped = (positive + penalties < 0) & (positive > 0)
+        outweighed += int(clipped.sum())
+        assert (rewards[clipped] > 0).all() and (rewards[clipped] < positive[clipped]).all()
+    assert outweighed > 0  # random actions do outweigh the tracking: the case above was tried
 
 
 def _fall_then_time_out_rewards(fall_penalty: float, from_step: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -299,8 +323,10 @@ def test_a_checkpointed_env_keeps_its_place_in_the_fall_penalty_schedule():
     assert -4.0 <= fall_reward(resumed) < -3.9
 
 
-def test_a_positive_fall_penalty_or_a_negative_start_is_refused():
+def test_a_positive_fall_penalty_a_negative_start_or_sigma_is_refused():
     with pytest.raises(ConfigError, match="rewards.fall_penalty must be <= 0"):
         apply_overrides(TaskCfg(), ["rewards.fall_penalty=4"])
     with pytest.raises(ConfigError, match="rewards.fall_penalty_from_step must be >= 0"):
         apply_overrides(TaskCfg(), ["rewards.fall_penalty_from_step=-1"])
+    with pytest.raises(ConfigError, match="rewards.negative_sigma must be >= 0"):
+        apply_overrides(TaskCfg(), ["rewards.negative_sigma=-1"])

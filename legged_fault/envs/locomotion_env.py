@@ -121,6 +121,7 @@ class FaultLocomotionEnv(VecEnv):
         self.spawn_xy = zeros(2)
         self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
         self.episode_lin_vel_error = zeros()  # sum over the episode's steps of |c_xy - v_xy|, m/s
+        self.episode_outweighed = zeros()  # the episode's steps whose penalties outweigh the rest
         self._unstable_resets = 0
         self._steps = 0
         self._inference = False  # whether the last step ran under torch.inference_mode (see reset_envs)
@@ -262,7 +263,11 @@ class FaultLocomotionEnv(VecEnv):
         values.mul_(self._reward_dt)
         self.episode_sums += values
         total = values.sum(1)
-        if cfg.only_positive:
+        self.episode_outweighed += total < 0  # the steps the clip pays 0, whatever their penalties
+        if cfg.only_positive and cfg.negative_sigma > 0:
+            penalties = values.clamp(max=0.0).sum(1) / (self.dt * cfg.negative_sigma)
+            total = values.clamp(min=0.0).sum(1) * torch.exp(penalties)
+        elif cfg.only_positive:
             total = total.clamp(min=0.0)
         if self._steps > cfg.fall_penalty_from_step:
             total = total + cfg.fall_penalty * fell
@@ -350,6 +355,7 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_length_buf[env_ids] = 0
         self.episode_sums[env_ids] = 0.0
         self.episode_lin_vel_error[env_ids] = 0.0
+        self.episode_outweighed[env_ids] = 0.0
         self.commands.resample(env_ids)
         self.pushes.reset(env_ids)
         self.sim.set_push_force(self.pushes.force)
@@ -374,6 +380,7 @@ class FaultLocomotionEnv(VecEnv):
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
         log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
         log["Episode/lin_vel_error"] = (self.episode_lin_vel_error[env_ids] / length).mean()  # per-step mean
+        log["Episode/outweighed_share"] = (self.episode_outweighed[env_ids] / length).mean()
         self._unstable_resets = 0
         return log
 

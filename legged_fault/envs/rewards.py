@@ -156,6 +156,11 @@ def default_terms() -> dict[str, RewardTerm]:
 class RewardCfg:
     terms: dict[str, RewardTerm] = field(default_factory=default_terms)
     only_positive: bool = True  # legged_gym's default: clip the step reward at 0 (early training)
+    # > 0: keep the step reward positive the way Ji et al. (2022) do instead of clipping it: the
+    # positive terms' sum times exp(penalties' sum / negative_sigma), both per second, so the
+    # penalties still count where they outweigh the tracking (a clipped step teaches nothing);
+    # 0: the clip. Only with only_positive.
+    negative_sigma: float = 0.0
     # added to the reward of the step an episode ends by a fall (not its time-out), after the clip
     # so that the clip cannot hide it (legged_gym); off in DreamWaQ and the paper. A fall otherwise
     # costs only the positive reward it forgoes, ~1.6 in a trained run; IsaacLab's humanoids
@@ -168,5 +173,7 @@ class RewardCfg:
     def __post_init__(self) -> None:
         if self.fall_penalty > 0:
             raise ConfigError(f"rewards.fall_penalty must be <= 0 (a cost), got {self.fall_penalty}")
+        if self.negative_sigma < 0:
+            raise ConfigError(f"rewards.negative_sigma must be >= 0 (0: clip at 0), got {self.negative_sigma}")
         if self.fall_penalty_from_step < 0:
             raise ConfigError(f"rewards.fall_penalty_from_step must be >= 0, got {self.fall_penalty_from_step}")
