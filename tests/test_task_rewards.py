@@ -323,10 +323,12 @@ def test_a_checkpointed_env_keeps_its_place_in_the_fall_penalty_schedule():
     assert -4.0 <= fall_reward(resumed) < -3.9
 
 
-def test_a_positive_fall_penalty_a_negative_start_or_sigma_is_refused():
+def test_bad_fall_penalty_and_negative_sigma_settings_are_refused():
     with pytest.raises(ConfigError, match="rewards.fall_penalty must be <= 0"):
         apply_overrides(TaskCfg(), ["rewards.fall_penalty=4"])
     with pytest.raises(ConfigError, match="rewards.fall_penalty_from_step must be >= 0"):
         apply_overrides(TaskCfg(), ["rewards.fall_penalty_from_step=-1"])
     with pytest.raises(ConfigError, match="rewards.negative_sigma must be >= 0"):
         apply_overrides(TaskCfg(), ["rewards.negative_sigma=-1"])
+    with pytest.raises(ConfigError, match="it needs rewards.only_positive=true"):
+        apply_overrides(TaskCfg(), ["rewards.negative_sigma=1", "rewards.only_positive=false"])

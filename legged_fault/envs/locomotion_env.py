@@ -264,7 +264,7 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_sums += values
         total = values.sum(1)
         self.episode_outweighed += total < 0  # the steps the clip pays 0, whatever their penalties
-        if cfg.only_positive and cfg.negative_sigma > 0:
+        if cfg.negative_sigma > 0:  # only with only_positive (RewardCfg)
             penalties = values.clamp(max=0.0).sum(1) / (self.dt * cfg.negative_sigma)
             total = values.clamp(min=0.0).sum(1) * torch.exp(penalties)
         elif cfg.only_positive:

@@ -159,7 +159,7 @@ class RewardCfg:
     # > 0: keep the step reward positive the way Ji et al. (2022) do instead of clipping it: the
     # positive terms' sum times exp(penalties' sum / negative_sigma), both per second, so the
     # penalties still count where they outweigh the tracking (a clipped step teaches nothing);
-    # 0: the clip. Only with only_positive.
+    # 0: the clip. It replaces the clip, so it needs only_positive.
     negative_sigma: float = 0.0
     # added to the reward of the step an episode ends by a fall (not its time-out), after the clip
     # so that the clip cannot hide it (legged_gym); off in DreamWaQ and the paper. A fall otherwise
@@ -175,5 +175,8 @@ class RewardCfg:
             raise ConfigError(f"rewards.fall_penalty must be <= 0 (a cost), got {self.fall_penalty}")
         if self.negative_sigma < 0:
             raise ConfigError(f"rewards.negative_sigma must be >= 0 (0: clip at 0), got {self.negative_sigma}")
+        if self.negative_sigma > 0 and not self.only_positive:
+            raise ConfigError("rewards.negative_sigma > 0 keeps the reward positive in place of the clip: "
+                              "it needs rewards.only_positive=true (or set negative_sigma=0)")
         if self.fall_penalty_from_step < 0:
             raise ConfigError(f"rewards.fall_penalty_from_step must be >= 0, got {self.fall_penalty_from_step}")
