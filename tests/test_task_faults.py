@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-from legged_fault.config import ConfigError
+from legged_fault.config import ConfigError, apply_overrides
 from legged_fault.envs import rewards as R
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FALL_DECAY, FailureCurriculum, FaultCfg, JointFaults, parse_scenario
@@ -284,7 +284,7 @@ def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
     rates = cur.fall_rates()
     assert rates[0, 2].item() == pytest.approx(101 / 102) and rates[0, 0].item() == pytest.approx(11 / 102)
     assert torch.equal(rates[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
-    weights = cur.joint_weights()
+    weights = cur.draw_weights()
     torch.testing.assert_close(weights.sum(1), torch.ones(2))
     expected_fl_calf = 0.5 / 12 + 0.5 * (101 / 102) / (101 / 102 + 11 * 11 / 102)
     assert weights[0, 2].item() == pytest.approx(expected_fl_calf)
@@ -302,13 +302,39 @@ def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
     kind = torch.zeros(10, 12, dtype=torch.long)
     kind[:, 4] = 2
     cur.record(kind, torch.ones(10, dtype=torch.bool), torch.zeros(10), torch.zeros(10, dtype=torch.long))
-    torch.testing.assert_close(cur.joint_weights(), torch.full((2, 12), 1 / 12))
+    torch.testing.assert_close(cur.draw_weights(), torch.full((2, 12), 1 / 12))
     cur.update()
     assert cur.episodes[1, 4].item() == pytest.approx(10 * FALL_DECAY)
     assert cur.falls[1, 4].item() == pytest.approx(10 * FALL_DECAY)
     again, _, _ = _curriculum()
     again.load_state_dict(cur.state_dict())
     assert torch.equal(again.falls, cur.falls) and torch.equal(again.episodes, cur.episodes)
+
+
+def test_joint_weights_restrict_the_draw_to_the_named_joints_in_their_ratio():
+    cur, _, _ = _curriculum(joint_weights={"FL_calf": 3.0, "FR_calf": 1.0}, hard_fault_share=0.5)
+    assert cur.cfg.joint_weights == tuple(3.0 if i == FL_CALF else 1.0 if i == FR_CALF else 0.0 for i in range(12))
+    kind = torch.zeros(200, 12, dtype=torch.long)
+    kind[:100, FL_CALF], kind[100:, RR_THIGH] = 1, 1
+    cur.record(kind, torch.ones(200, dtype=torch.bool), torch.zeros(200), torch.zeros(200, dtype=torch.long))
+    n = 40_000
+    counts = _draw_counts(cur, n, locked_probability=1.0)
+    assert counts.sum().item() == n and counts[FL_CALF] + counts[FR_CALF] == n  # a weight of 0 never fails
+    fl_share = 0.5 * 0.75 + 0.5 * (3 * 101 / 102) / (3 * 101 / 102 + 0.5)  # FL calf fell in all its episodes
+    sigma = (n * fl_share * (1 - fl_share)) ** 0.5
+    assert abs(counts[FL_CALF].item() - n * fl_share) < 4 * sigma
+
+
+def test_joint_weights_from_the_command_line_and_bad_ones_in_one_line():
+    cfg = apply_overrides(FaultCfg(), ["joint_weights=0,0,1,0,0,0,0,0,0,0,0,0"])
+    assert cfg.joint_weights[FL_CALF] == 1.0 and sum(cfg.joint_weights) == 1.0
+    for bad, words in [({"FL_knee": 1.0}, ["FL_knee", "FL_calf"]), ((1.0,) * 11, ["12 weights", "FL_hip, FL_thigh"]),
+                       ((0.0,) * 12, ["positive sum"]), ((-1.0,) + (1.0,) * 11, [">= 0"])]:
+        with pytest.raises(ConfigError) as info:
+            FaultCfg(joint_weights=bad)
+        assert "\n" not in str(info.value) and all(w in str(info.value) for w in words), str(info.value)
+    with pytest.raises(ConfigError, match="max_faulty_joints 2 is more than the 1 joints"):
+        FaultCfg(joint_weights={"FL_calf": 1.0}, max_faulty_joints=2)
 
 
 @pytest.mark.parametrize("max_tilt, falls", [(1.0, False), (1e-4, True)])
@@ -323,6 +349,25 @@ def test_env_counts_the_falls_of_faulty_episodes_not_their_time_outs(max_tilt, f
     cur = env.faults.curriculum
     assert cur.episodes.sum().item() == pytest.approx(8)  # every env ended one faulty episode
     assert cur.falls.sum().item() == pytest.approx(8 if falls else 0)
+
+
+def test_env_with_one_joint_weighted_locks_only_it_and_logs_its_fall_rate():
+    # every episode falls within a few steps (tilt limit 1e-4 rad) with the FL calf locked; the log of
+    # the second resets shows the first ones' rate, that joint's alone, not a mean with the eleven
+    # joints that cannot fail (each at the prior of one fall in two episodes)
+    faults = FaultCfg(fault_probability=1.0, locked_probability=1.0, joint_weights={"FL_calf": 1.0})
+    env = FaultLocomotionEnv(task_cfg(8, episode_length=0.1, faults=faults, terminations=TerminationCfg(max_tilt=1e-4)))
+    logs = []
+    for _ in range(10):
+        assert (env.faults.kind[:, FL_CALF] == 1).all() and (env.faults.kind.count_nonzero(1) == 1).all()
+        _, _, dones, extras = env.step(torch.zeros(8, 12))
+        if dones.any():
+            assert dones.all()
+            logs.append(extras["log"])
+    cur = env.faults.curriculum
+    assert len(logs) >= 2
+    assert cur.episodes[0, FL_CALF].item() == pytest.approx(8 * len(logs)) == cur.episodes.sum().item()
+    assert logs[1]["Faults/fall_rate_locked"].item() == pytest.approx((8 + 1) / (8 + 2))
 
 
 # --- bad input ---

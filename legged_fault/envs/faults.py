@@ -37,8 +37,16 @@ class FaultCfg:
     # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
     # rate instead of being uniform, so the faults the policy still falls with come more often
     hard_fault_share: float = 0.0
+    # relative weight of each joint in the faulty-joint draw, in JOINT_NAMES order (or a dict by joint
+    # name, the rest 0): 0 keeps a joint healthy, e.g. a study of one leg's faults
+    joint_weights: tuple[float, ...] | dict[str, float] = (1.0,) * 12
 
     def __post_init__(self) -> None:
+        self.joint_weights = _joint_weights(self.joint_weights)
+        can_fail = sum(w > 0 for w in self.joint_weights)
+        if self.max_faulty_joints > can_fail:
+            raise ConfigError(f"faults.max_faulty_joints {self.max_faulty_joints} is more than the {can_fail} "
+                              "joints faults.joint_weights lets fail")
         for name in ("fault_probability", "locked_probability", "hard_fault_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"faults.{name} must be in [0, 1], got {getattr(self, name)}")
@@ -50,6 +58,19 @@ class FaultCfg:
             raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
         for name in ("lock_threshold", "update_interval"):
             check_positive(f"faults.{name}", getattr(self, name))
+
+
+def _joint_weights(value: tuple[float, ...] | dict[str, float]) -> tuple[float, ...]:
+    """The draw weights as a 12-tuple in JOINT_NAMES order."""
+    if isinstance(value, dict):
+        for name in value:
+            joint_index(name)
+        value = tuple(value.get(name, 0.0) for name in JOINT_NAMES)
+    weights = tuple(float(w) for w in value)
+    if len(weights) != len(JOINT_NAMES) or min(weights) < 0 or not sum(weights) > 0:
+        raise ConfigError(f"faults.joint_weights {value} must be {len(JOINT_NAMES)} weights >= 0 with a positive "
+                          f"sum, in the order {', '.join(JOINT_NAMES)} (or a dict by joint name)")
+    return weights
 
 
 @dataclass(frozen=True)
@@ -145,11 +166,13 @@ class FailureCurriculum:
         """(2, 12) fall rate per (kind, joint), with one fall in two episodes as the prior."""
         return (self.falls + 1.0) / (self.episodes + 2.0)
 
-    def joint_weights(self) -> torch.Tensor:
-        """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault."""
-        rates = self.fall_rates()
+    def draw_weights(self) -> torch.Tensor:
+        """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault: the
+        configured joint weights, a hard_fault_share of them scaled by the fall rates."""
+        base = torch.tensor(self.cfg.joint_weights)
+        hard = base * self.fall_rates()
         share = self.cfg.hard_fault_share
-        return (1.0 - share) / 12 + share * rates / rates.sum(1, keepdim=True)
+        return (1.0 - share) * base / base.sum() + share * hard / hard.sum(1, keepdim=True)
 
     def update(self) -> bool:
         """Age the counts; widen once if the faulty episodes of the present level passed the threshold."""
@@ -222,7 +245,7 @@ class JointFaults:
             count = 1 + (u(n) * cfg.max_faulty_joints).long().clamp(max=cfg.max_faulty_joints - 1)
             race = -torch.log1p(-u(n, 12))  # Exp(1) per joint
             locked = u(n, 12) < cfg.locked_probability
-            weights = cur.joint_weights().to(dev)
+            weights = cur.draw_weights().to(dev)
             # exponential race: the joints with the smallest Exp(1) / weight fail, which draws them
             # without replacement in proportion to their weights (uniform weights: a random permutation)
             rank = (race / torch.where(locked, weights[0], weights[1])).argsort(dim=1).argsort(dim=1)
