@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,21 @@ def check_range(name: str, lo_hi: tuple[float, float]) -> None:
 def check_positive(name: str, value: float) -> None:
     if not value > 0:
         raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def named_weights(key: str, value: Sequence[float] | dict[str, float], names: Sequence[str], noun: str,
+                  check_name: Callable[[str], object]) -> tuple[float, ...]:
+    """Weights >= 0 with a positive sum, one per name in `names` order, from a sequence or a dict by
+    name (the names it leaves out weigh 0); `check_name` rejects an unknown name in one line."""
+    if isinstance(value, dict):
+        for name in value:
+            check_name(name)
+        value = tuple(value.get(name, 0.0) for name in names)
+    weights = tuple(float(w) for w in value)
+    if len(weights) != len(names) or min(weights) < 0 or not sum(weights) > 0:
+        raise ConfigError(f"{key} {value} must be {len(names)} weights >= 0 with a positive sum, "
+                          f"in the order {', '.join(names)} (or a dict by {noun} name)")
+    return weights
 
 
 def check_out_path(name: str, out: str, suffixes: tuple[str, ...]) -> Path:

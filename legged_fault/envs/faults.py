@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from legged_fault.config import ConfigError, check_positive
+from legged_fault.config import ConfigError, check_positive, named_weights
 from legged_fault.envs.robot import JOINT_NAMES, joint_index
 
 FAULT_KINDS = ("locked", "weakened")
@@ -42,7 +42,8 @@ class FaultCfg:
     joint_weights: tuple[float, ...] | dict[str, float] = (1.0,) * 12
 
     def __post_init__(self) -> None:
-        self.joint_weights = _joint_weights(self.joint_weights)
+        self.joint_weights = named_weights("faults.joint_weights", self.joint_weights, JOINT_NAMES, "joint",
+                                           joint_index)
         can_fail = sum(w > 0 for w in self.joint_weights)
         if self.max_faulty_joints > can_fail:
             raise ConfigError(f"faults.max_faulty_joints {self.max_faulty_joints} is more than the {can_fail} "
@@ -58,19 +59,6 @@ class FaultCfg:
             raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
         for name in ("lock_threshold", "update_interval"):
             check_positive(f"faults.{name}", getattr(self, name))
-
-
-def _joint_weights(value: tuple[float, ...] | dict[str, float]) -> tuple[float, ...]:
-    """The draw weights as a 12-tuple in JOINT_NAMES order."""
-    if isinstance(value, dict):
-        for name in value:
-            joint_index(name)
-        value = tuple(value.get(name, 0.0) for name in JOINT_NAMES)
-    weights = tuple(float(w) for w in value)
-    if len(weights) != len(JOINT_NAMES) or min(weights) < 0 or not sum(weights) > 0:
-        raise ConfigError(f"faults.joint_weights {value} must be {len(JOINT_NAMES)} weights >= 0 with a positive "
-                          f"sum, in the order {', '.join(JOINT_NAMES)} (or a dict by joint name)")
-    return weights
 
 
 @dataclass(frozen=True)

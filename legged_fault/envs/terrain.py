@@ -16,7 +16,7 @@ import torch
 import trimesh
 
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import ConfigError, check_out_path, check_positive
+from legged_fault.config import ConfigError, check_out_path, check_positive, named_weights
 from legged_fault.envs.terrain_kinds import DIRECTIONAL, KINDS, KindParams, cells, check_kind, make_tile
 
 PRESETS = ("flat", "curriculum", "fractal", "smooth", "rough", "discrete", "stairs", "fractal-levels")
@@ -62,7 +62,7 @@ class TerrainCfg:
         if self.platform_size >= self.tile_size:
             raise ConfigError(f"terrain.platform_size {self.platform_size} must be < "
                               f"terrain.tile_size {self.tile_size}")
-        self.proportions = _proportions(self.proportions)
+        self.proportions = named_weights("terrain.proportions", self.proportions, KINDS, "kind", check_kind)
 
     @property
     def tile_cells(self) -> int:
@@ -71,19 +71,6 @@ class TerrainCfg:
     @property
     def border_cells(self) -> int:
         return int(round(self.border / self.horizontal_scale))
-
-
-def _proportions(value: tuple[float, ...] | dict[str, float]) -> tuple[float, ...]:
-    """The column shares as a 5-tuple in KINDS order."""
-    if isinstance(value, dict):
-        for kind in value:
-            check_kind(kind)
-        value = tuple(value.get(kind, 0.0) for kind in KINDS)
-    shares = tuple(float(p) for p in value)
-    if len(shares) != len(KINDS) or min(shares) < 0 or not sum(shares) > 0:
-        raise ConfigError(f"terrain.proportions {value} must be {len(KINDS)} weights >= 0 with a positive sum, "
-                          f"in the order {', '.join(KINDS)} (or a dict by kind name)")
-    return shares
 
 
 def column_kinds(proportions: tuple[float, ...], num_columns: int) -> list[str]:
