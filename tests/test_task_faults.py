@@ -297,6 +297,23 @@ def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
     assert ((counts - n / 12).abs() < 4 * (n * (1 / 12) * (11 / 12)) ** 0.5).all()
 
 
+def test_hard_fault_power_gives_the_hard_share_to_the_faults_that_fall_most():
+    cur, _, _ = _curriculum(hard_fault_share=0.5, hard_fault_power=4.0)
+    kind = torch.zeros(1200, 12, dtype=torch.long)
+    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
+    fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)  # FL calf: all fall; others: 10 of 100
+    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, dtype=torch.long))
+    weights = cur.draw_weights()[0]
+    high, low = (101 / 102) ** 4, (11 / 102) ** 4
+    assert weights[2].item() == pytest.approx(0.5 / 12 + 0.5 * high / (high + 11 * low))
+    assert weights[2].item() > 0.5  # 0.27 with power 1 (the test above)
+    counts = _draw_counts(cur, 40_000, locked_probability=1.0)
+    sigma = (40_000 * weights * (1 - weights)).sqrt()
+    assert ((counts - 40_000 * weights).abs() < 4 * sigma).all()
+    with pytest.raises(ConfigError, match="hard_fault_power must be > 0"):
+        FaultCfg(hard_fault_power=0.0)
+
+
 def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
     cur, _, _ = _curriculum()
     kind = torch.zeros(10, 12, dtype=torch.long)

@@ -37,6 +37,9 @@ class FaultCfg:
     # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
     # rate instead of being uniform, so the faults the policy still falls with come more often
     hard_fault_share: float = 0.0
+    # that share draws in proportion to fall_rate ** power: 1 in proportion, larger gives most of it to
+    # the faults that fall the most
+    hard_fault_power: float = 1.0
     # relative weight of each joint in the faulty-joint draw, in JOINT_NAMES order (or a dict by joint
     # name, the rest 0): 0 keeps a joint healthy, e.g. a study of one leg's faults
     joint_weights: tuple[float, ...] | dict[str, float] = (1.0,) * 12
@@ -57,7 +60,7 @@ class FaultCfg:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
         if not 0.0 <= self.k_max <= 1.0:
             raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
-        for name in ("lock_threshold", "update_interval"):
+        for name in ("lock_threshold", "update_interval", "hard_fault_power"):
             check_positive(f"faults.{name}", getattr(self, name))
 
 
@@ -156,9 +159,10 @@ class FailureCurriculum:
 
     def draw_weights(self) -> torch.Tensor:
         """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault: the
-        configured joint weights, a hard_fault_share of them scaled by the fall rates."""
+        configured joint weights, a hard_fault_share of them scaled by the fall rates (to the
+        hard_fault_power)."""
         base = torch.tensor(self.cfg.joint_weights)
-        hard = base * self.fall_rates()
+        hard = base * self.fall_rates() ** self.cfg.hard_fault_power
         share = self.cfg.hard_fault_share
         return (1.0 - share) * base / base.sum() + share * hard / hard.sum(1, keepdim=True)
 
