@@ -275,12 +275,17 @@ def _draw_counts(cur: FailureCurriculum, n: int, locked_probability: float) -> t
     return (faults.kind != 0).sum(0).float()
 
 
+def _record_fl_calf_falling_most(cur: FailureCurriculum) -> None:
+    """100 locked episodes per joint: the FL calf's all fall, 10 of each other joint's."""
+    kind = torch.zeros(1200, 12, dtype=torch.long)
+    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
+    fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)
+    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, dtype=torch.long))
+
+
 def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
     cur, _, _ = _curriculum(hard_fault_share=0.5)
-    kind = torch.zeros(1200, 12, dtype=torch.long)
-    kind[torch.arange(1200), torch.arange(1200) % 12] = 1  # 100 locked episodes per joint
-    fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)  # FL calf: all fall; others: 10 of 100
-    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, dtype=torch.long))
+    _record_fl_calf_falling_most(cur)
     rates = cur.fall_rates()
     assert rates[0, 2].item() == pytest.approx(101 / 102) and rates[0, 0].item() == pytest.approx(11 / 102)
     assert torch.equal(rates[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
@@ -299,10 +304,7 @@ def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
 
 def test_hard_fault_power_gives_the_hard_share_to_the_faults_that_fall_most():
     cur, _, _ = _curriculum(hard_fault_share=0.5, hard_fault_power=4.0)
-    kind = torch.zeros(1200, 12, dtype=torch.long)
-    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
-    fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)  # FL calf: all fall; others: 10 of 100
-    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, dtype=torch.long))
+    _record_fl_calf_falling_most(cur)
     weights = cur.draw_weights()[0]
     high, low = (101 / 102) ** 4, (11 / 102) ** 4
     assert weights[2].item() == pytest.approx(0.5 / 12 + 0.5 * high / (high + 11 * low))

@@ -132,6 +132,7 @@ class FailureCurriculum:
         self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
         self.k_low = torch.tensor(start)
         self.level = 0  # number of widenings so far
+        self.joint_weights = torch.tensor(cfg.joint_weights)  # the configured draw, before the fall rates
         # decayed counts of finished episodes with each (locked, weakened) x joint fault, and of their falls
         self.episodes, self.falls = torch.zeros(2, 12), torch.zeros(2, 12)
         # decayed sum and count of the scores of the faulty episodes drawn at the present level
@@ -161,7 +162,7 @@ class FailureCurriculum:
         """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault: the
         configured joint weights, a hard_fault_share of them scaled by the fall rates (to the
         hard_fault_power)."""
-        base = torch.tensor(self.cfg.joint_weights)
+        base = self.joint_weights
         hard = base * self.fall_rates() ** self.cfg.hard_fault_power
         share = self.cfg.hard_fault_share
         return (1.0 - share) * base / base.sum() + share * hard / hard.sum(1, keepdim=True)

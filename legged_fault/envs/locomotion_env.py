@@ -376,7 +376,7 @@ class FaultLocomotionEnv(VecEnv):
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
         log["Curriculum/fault_success"] = torch.tensor(cur.success())
         log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
-        rates = cur.fall_rates()[:, torch.tensor(cur.cfg.joint_weights) > 0]  # over the joints that can fail
+        rates = cur.fall_rates()[:, cur.joint_weights > 0]  # over the joints that can fail
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
         log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
         log["Episode/lin_vel_error"] = (self.episode_lin_vel_error[env_ids] / length).mean()  # per-step mean
