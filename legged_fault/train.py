@@ -134,6 +134,7 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     """Train cfg.variant to cfg.max_iterations per phase; a resume goes on from each phase's last
     checkpoint. Returns the final checkpoint of each phase."""
     from legged_fault.envs.locomotion_env import FaultLocomotionEnv
+    from legged_fault.runners.kickstart import load_teacher
     from legged_fault.runners.runner import FaultRunner, check_checkpoint, obs_layout, read_checkpoint
 
     rank, local_rank, world = _rank()
@@ -158,6 +159,9 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     if resume:  # another variant or observation layout is refused before the run folder changes
         phase, last = [(p, c[-1]) for p, c in found.items() if c][-1]
         check_checkpoint(read_checkpoint(str(last)), str(last), cfg.variant, phase, obs_layout(env.get_observations()))
+    if cfg.algorithm.kickstart.teacher:  # so is a teacher that reads other observations
+        train_cfg(cfg.variant, cfg.algorithm, names[-1], device)
+        load_teacher(cfg.algorithm.kickstart, env.get_observations(), device)
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)
         config, plain = log_dir / "config.yaml", to_plain(cfg)

@@ -5,7 +5,9 @@ every minibatch); then the estimator trains on the same stored batch, with its o
 for the same epochs and minibatches (with their mirror images where PPO's have them, see
 runners/mirror.py). The reconstruction target o_{t+1} is stored beside o_t as the group
 `next_policy`: the env's `terminal_obs`, which is the observation that followed o_t in the same
-env (the terminal one where the env reset).
+env (the terminal one where the env reset). With a kickstart teacher (runners/kickstart.py) the
+policy head takes one more step per minibatch, towards the teacher's actions on the samples it
+teaches.
 """
 
 from __future__ import annotations
@@ -14,12 +16,14 @@ from itertools import chain
 
 import torch
 import torch.nn as nn
+from rsl_rl.algorithms import PPO
 from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
 from tensordict import TensorDict
 
 from legged_fault.evaluation.metrics import fault_metrics
 from legged_fault.modules.actors import TRUE_INPUTS, EstimatorActor
 from legged_fault.modules.femnet import Targets
+from legged_fault.runners.kickstart import Kickstart, KickstartCfg, load_teacher
 from legged_fault.runners.mirror import NEXT_OBS, MirrorPPO
 
 
@@ -27,7 +31,7 @@ class EstimatorPPO(MirrorPPO):
     actor: EstimatorActor
 
     def __init__(self, actor: EstimatorActor, critic, storage, estimator_learning_rate: float = 1e-3,
-                 bootstrap_iterations: int = 0, **ppo_cfg) -> None:
+                 bootstrap_iterations: int = 0, kickstart: dict | None = None, **ppo_cfg) -> None:
         super().__init__(actor, critic, storage, **ppo_cfg)
         optimizer = resolve_optimizer(ppo_cfg.get("optimizer", "adam"))
         estimator = set(self._raw_actor.estimator.parameters())
@@ -39,6 +43,19 @@ class EstimatorPPO(MirrorPPO):
         self.iteration = 0
         storage.observations[NEXT_OBS] = torch.zeros_like(storage.observations["policy"])
         self._sync_bootstrap()
+        self.kickstart_cfg = KickstartCfg(**kickstart) if kickstart else None
+        self.kickstart: Kickstart | None = None  # set by construct_algorithm, which has the env
+        if self.kickstart_cfg:
+            # the head alone: the estimator learns from L_FEM, and the action std from PPO
+            self.kickstart_optimizer = optimizer(self._raw_actor.mlp.parameters(), lr=self.learning_rate)
+
+    @staticmethod
+    def construct_algorithm(obs: TensorDict, env, cfg: dict, device: str) -> EstimatorPPO:
+        alg = PPO.construct_algorithm(obs, env, cfg, device)
+        if alg.kickstart_cfg:
+            mirror = env.mirror if alg.kickstart_cfg.mirror else None
+            alg.kickstart = Kickstart(alg.kickstart_cfg, load_teacher(alg.kickstart_cfg, obs, device), mirror, device)
+        return alg
 
     def _sync_bootstrap(self) -> None:
         self._raw_actor.true_inputs = frozenset(TRUE_INPUTS if self.iteration < self.bootstrap_iterations else ())
@@ -57,10 +74,14 @@ class EstimatorPPO(MirrorPPO):
     def update(self) -> dict[str, float]:
         losses = super().update()  # leaves the stored batch in place (it only rewinds the cursor)
         sums: dict[str, float] = {}
-        count = 0
+        count = taught = 0
         actor, estimator = self._raw_actor, self._raw_actor.estimator
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
             obs = batch.observations
+            if self.kickstart:
+                loss, n = self._kickstart_step(obs)
+                sums["kickstart"] = sums.get("kickstart", 0.0) + loss
+                taught += n
             if self.symmetry:  # the estimator learns from the mirrored histories too
                 obs, _ = self.symmetry.data_augmentation_func(env=self.symmetry.env, obs=obs)
             with torch.autocast(torch.device(self.device).type, torch.bfloat16, enabled=self.use_mixed_precision):
@@ -79,16 +100,48 @@ class EstimatorPPO(MirrorPPO):
         self.estimator_optimizer.zero_grad()  # no stale gradients for PPO's reduction to carry
         self.iteration += 1
         self._sync_bootstrap()
-        return losses | {key: value / count for key, value in sums.items()}
+        losses |= {key: value / count for key, value in sums.items()}
+        if self.kickstart:
+            self.kickstart_optimizer.zero_grad()
+            samples = self.num_learning_epochs * self.storage.num_envs * self.storage.num_transitions_per_env
+            losses["kickstart_share"] = taught / samples  # of the stored samples, those it taught
+        return losses
+
+    def _kickstart_step(self, obs: TensorDict) -> tuple[float, int]:
+        """One step of the policy head towards the teacher's action means; (loss, samples taught)."""
+        params = list(self._raw_actor.mlp.parameters())
+        with torch.autocast(torch.device(self.device).type, torch.bfloat16, enabled=self.use_mixed_precision):
+            loss, taught = self.kickstart.loss(self._raw_actor, obs)
+        self.kickstart_optimizer.zero_grad()
+        if loss is not None:
+            loss.backward()
+        if self.is_multi_gpu:  # every rank reduces (and steps), taught samples or none
+            for p in params:
+                if p.grad is None:
+                    p.grad = torch.zeros_like(p)
+            reduce_gradients_in_buckets(params, self.gpu_world_size, self.grad_reduce_bucket_mb)
+        elif loss is None:
+            return 0.0, 0
+        nn.utils.clip_grad_norm_(params, self.max_grad_norm)
+        for group in self.kickstart_optimizer.param_groups:
+            group["lr"] = self.learning_rate  # PPO's adaptive rate
+        self.kickstart_optimizer.step()
+        return (0.0 if loss is None else loss.item()), taught
 
     def save(self) -> dict:
-        return super().save() | {"estimator_optimizer_state_dict": self.estimator_optimizer.state_dict(),
-                                 "estimator_iteration": self.iteration}
+        saved = super().save() | {"estimator_optimizer_state_dict": self.estimator_optimizer.state_dict(),
+                                  "estimator_iteration": self.iteration}
+        if self.kickstart_cfg:
+            saved["kickstart_optimizer_state_dict"] = self.kickstart_optimizer.state_dict()
+        return saved
 
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
         load_iteration = super().load(loaded_dict, load_cfg, strict)
         if load_cfg is None or load_cfg.get("optimizer"):
             self.estimator_optimizer.load_state_dict(loaded_dict["estimator_optimizer_state_dict"])
+            # a run kickstarted from a resume starts its optimizer afresh
+            if self.kickstart_cfg and "kickstart_optimizer_state_dict" in loaded_dict:
+                self.kickstart_optimizer.load_state_dict(loaded_dict["kickstart_optimizer_state_dict"])
         self.iteration = loaded_dict.get("estimator_iteration", 0)
         self._sync_bootstrap()
         return load_iteration

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 import torch
 
 from legged_fault.config import ConfigError
+from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.mirror import symmetry_cfg
 
 MIXED_PRECISION = ("off", "on", "auto")
@@ -75,6 +76,8 @@ class AlgorithmCfg:
     # which EstimatorPPO extends to the estimator); weights, gradients, Adam and the rollout stay
     # float32. `auto`: on where the device multiplies bfloat16 natively (see use_bfloat16)
     mixed_precision: str = "off"
+    # a trained teacher's actions as a second target on the samples of chosen faults (runners/kickstart.py)
+    kickstart: KickstartCfg = field(default_factory=KickstartCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     estimator: EstimatorCfg = field(default_factory=EstimatorCfg)
     model: ModelCfg = field(default_factory=ModelCfg)
@@ -136,11 +139,16 @@ def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl", device: str = 
         "no_modulation": femnet | {"modulate": False},
         "ftnet": {"class_name": "legged_fault.modules.femnet:FTNetAdaptor", "activation": m.activation},
     }
+    if cfg.kickstart.teacher and variant not in estimators:
+        raise ConfigError(f"algorithm.kickstart is for the variants with an estimator ({', '.join(estimators)}), "
+                          f"not {variant!r}")
     if variant in estimators:
         actor = actor | {"class_name": "legged_fault.modules.actors:EstimatorActor", "estimator": estimators[variant]}
         algorithm = algorithm | {"class_name": "legged_fault.runners.estimator_ppo:EstimatorPPO",
                                  "estimator_learning_rate": est.learning_rate,
                                  "bootstrap_iterations": est.bootstrap_iterations}
+        if cfg.kickstart.teacher:
+            algorithm["kickstart"] = asdict(cfg.kickstart)
     elif variant == "oracle" or phase == "teacher":
         obs_groups["actor"] = ["policy", "privileged"]
     if cfg.mirror_augmentation:
