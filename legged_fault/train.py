@@ -159,8 +159,8 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     if resume:  # another variant or observation layout is refused before the run folder changes
         phase, last = [(p, c[-1]) for p, c in found.items() if c][-1]
         check_checkpoint(read_checkpoint(str(last)), str(last), cfg.variant, phase, obs_layout(env.get_observations()))
-    if cfg.algorithm.kickstart.teacher:  # so is a teacher that reads other observations
-        train_cfg(cfg.variant, cfg.algorithm, names[-1], device)
+    if cfg.algorithm.kickstart.teacher:  # so are a teacher of other observations and a variant it cannot teach
+        train_cfg(cfg.variant, cfg.algorithm, names[-1], device)  # refuses a variant without an estimator
         load_teacher(cfg.algorithm.kickstart, env.get_observations(), device)
     if rank == 0:
         log_dir.mkdir(parents=True, exist_ok=True)

@@ -9,6 +9,7 @@ import torch
 
 from legged_fault import cli
 from legged_fault.runners.kickstart import Kickstart, KickstartCfg
+from legged_fault.runners.mirror import mirrored_obs
 from legged_fault.train import train
 from tests.task_helpers import force
 from tests.test_training import make_runner, rollout, small_cfg
@@ -45,10 +46,7 @@ def test_the_mirrored_fault_is_taught_the_mirror_of_the_teachers_action(tmp_path
     runner = _kickstarted(tmp_path, tiny_run("dreamflex"))
     kick, env = runner.alg.kickstart, runner.env
     left = _stored_batch(runner, ["FL_calf:locked"])
-    right = left.clone()
-    for key in right.keys():
-        if key in env.mirror.obs:
-            right[key] = env.mirror.obs[key](left[key])
+    right = mirrored_obs(env.mirror, left)
     assert (right["fault"][:, 5] == 1).all()  # FR calf
     mask, target = kick.targets(right)
     assert mask.all()

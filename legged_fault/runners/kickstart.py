@@ -20,6 +20,7 @@ from tensordict import TensorDict
 from legged_fault.config import ConfigError
 from legged_fault.envs.robot import JOINT_NAMES, joint_index
 from legged_fault.envs.symmetry import TaskMirror
+from legged_fault.runners.mirror import mirrored_obs
 from legged_fault.runners.policy_io import LoadedPolicy, read_policy_checkpoint
 from legged_fault.runners.runner import obs_layout
 
@@ -65,10 +66,6 @@ class Kickstart:
         # f_t mirrors as a permutation of the joints: the mirror image of joint j is perm[j]
         self.mirrored_joints = None if self.mirror is None else self.mirror.obs["fault"].perm[self.joints]
 
-    def _mirrored(self, obs: TensorDict) -> TensorDict:
-        groups = {key: self.mirror.obs[key](value) for key, value in obs.items() if key in self.mirror.obs}
-        return TensorDict(groups, batch_size=obs.batch_size, device=obs.device)
-
     def targets(self, obs: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
         """(mask of the taught samples, the teacher's action means for them)."""
         faulty = obs["fault"] > 0.5
@@ -81,7 +78,7 @@ class Kickstart:
         target = self.teacher.act(sub)
         flip = mirrored[taught]
         if flip.any():
-            target[flip] = self.mirror.actions(self.teacher.act(self._mirrored(sub[flip])))
+            target[flip] = self.mirror.actions(self.teacher.act(mirrored_obs(self.mirror, sub[flip])))
         return taught, target
 
     def loss(self, actor, obs: TensorDict) -> tuple[torch.Tensor | None, int]:

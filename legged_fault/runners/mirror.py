@@ -9,15 +9,22 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.extensions import Symmetry
 from tensordict import TensorDict
 
+from legged_fault.envs.symmetry import TaskMirror
+
 NEXT_OBS = "next_policy"  # o_{t+1}, laid out as o_t: EstimatorPPO's reconstruction target
+
+
+def mirrored_obs(mirror: TaskMirror, obs: TensorDict) -> TensorDict:
+    """Every observation group of a batch under the left-right mirror."""
+    groups = {key: mirror.obs["policy" if key == NEXT_OBS else key](value) for key, value in obs.items()}
+    return TensorDict(groups, batch_size=obs.batch_size, device=obs.device)
 
 
 def augment(env, obs: TensorDict | None = None, actions: torch.Tensor | None = None):
     """(obs, actions) -> ([obs; mirrored obs], [actions; mirrored actions]); either may be None."""
     mirror = env.mirror
     if obs is not None:
-        groups = {key: mirror.obs["policy" if key == NEXT_OBS else key](value) for key, value in obs.items()}
-        obs = torch.cat([obs, TensorDict(groups, batch_size=obs.batch_size, device=obs.device)])
+        obs = torch.cat([obs, mirrored_obs(mirror, obs)])
     if actions is not None:
         actions = torch.cat([actions, mirror.actions(actions)])
     return obs, actions
