@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import re
 
 import pytest
@@ -42,6 +43,34 @@ def test_kickstart_pulls_the_policy_towards_the_teacher_on_the_taught_fault_only
     assert all(torch.equal(a, b) for a, b in zip(head, alg.actor.mlp.parameters()))
 
 
+def test_the_weight_scales_the_step_and_annealing_rests_the_teacher(tmp_path, tiny_run):
+    runner = make_runner(small_cfg(tmp_path, **{"algorithm.kickstart.teacher": str(tiny_run("dreamflex")),
+                                                "algorithm.kickstart.joints": "FL_calf",
+                                                "algorithm.kickstart.anneal_iterations": 4}))
+    alg = runner.alg
+    assert [alg.kickstart.weight(i) for i in (0, 2, 4, 9)] == [1.0, 0.5, 0.0, 0.0]
+    taught = _stored_batch(runner, ["FL_calf:locked"])
+    head = [p.detach().clone() for p in alg.actor.mlp.parameters()]
+    fresh = copy.deepcopy(alg.kickstart_optimizer.state_dict())
+
+    def step_size(weight: float) -> float:
+        with torch.no_grad():
+            for p, p0 in zip(alg.actor.mlp.parameters(), head):
+                p.copy_(p0)
+        alg.kickstart_optimizer.load_state_dict(copy.deepcopy(fresh))
+        alg._kickstart_step(taught, weight)
+        return sum((p - p0).norm() ** 2 for p, p0 in zip(alg.actor.mlp.parameters(), head)).sqrt().item()
+
+    # Adam's first step is lr x sign-like: a scaled loss would leave it as it is, a scaled rate halves it
+    assert step_size(0.5) == pytest.approx(0.5 * step_size(1.0), rel=1e-3)
+    force(runner.env, ["FL_calf:locked"])
+    rollout(runner)
+    alg.iteration = 4  # annealed out: the teacher is not asked
+    alg.kickstart.teacher.act = lambda obs: pytest.fail("the annealed-out teacher was asked")
+    losses = alg.update()
+    assert losses["kickstart_weight"] == 0.0 and losses["kickstart_share"] == 0.0 and losses["kickstart"] == 0.0
+
+
 def test_the_mirrored_fault_is_taught_the_mirror_of_the_teachers_action(tmp_path, tiny_run):
     runner = _kickstarted(tmp_path, tiny_run("dreamflex"))
     kick, env = runner.alg.kickstart, runner.env
@@ -80,6 +109,8 @@ def test_kickstart_rejects_bad_input_in_one_line(tmp_path, tiny_run, capsys):
           "--set", "algorithm.kickstart.joints=FL_calf"], "variants with an estimator"),
         (["--set", f"algorithm.kickstart.teacher={teacher}", "--set", "algorithm.kickstart.joints=FL_calf",
           "--set", "task.observations.history_length=6"], "teacher .* expects observation groups"),
+        (["--set", f"algorithm.kickstart.teacher={teacher}", "--set", "algorithm.kickstart.joints=FL_calf",
+          "--set", "algorithm.kickstart.anneal_iterations=-5"], "anneal_iterations must be >= 0"),
     ]
     for i, (argv, pattern) in enumerate(cases):
         assert cli.main(["train", "--log-dir", str(tmp_path / f"run{i}"), "--num-envs", "16", *argv]) == 2

@@ -76,11 +76,14 @@ class EstimatorPPO(MirrorPPO):
         sums: dict[str, float] = {}
         count = taught = 0
         actor, estimator = self._raw_actor, self._raw_actor.estimator
+        kick_weight = self.kickstart.weight(self.iteration) if self.kickstart else 0.0
+        if self.kickstart:
+            sums["kickstart"] = 0.0
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
             obs = batch.observations
-            if self.kickstart:
-                loss, n = self._kickstart_step(obs)
-                sums["kickstart"] = sums.get("kickstart", 0.0) + loss
+            if kick_weight > 0:  # annealed out: the teacher rests
+                loss, n = self._kickstart_step(obs, kick_weight)
+                sums["kickstart"] += loss
                 taught += n
             if self.symmetry:  # the estimator learns from the mirrored histories too
                 obs, _ = self.symmetry.data_augmentation_func(env=self.symmetry.env, obs=obs)
@@ -105,10 +108,12 @@ class EstimatorPPO(MirrorPPO):
             self.kickstart_optimizer.zero_grad()
             samples = self.num_learning_epochs * self.storage.num_envs * self.storage.num_transitions_per_env
             losses["kickstart_share"] = taught / samples  # of the stored samples, those it taught
+            losses["kickstart_weight"] = kick_weight
         return losses
 
-    def _kickstart_step(self, obs: TensorDict) -> tuple[float, int]:
-        """One step of the policy head towards the teacher's action means; (loss, samples taught)."""
+    def _kickstart_step(self, obs: TensorDict, weight: float = 1.0) -> tuple[float, int]:
+        """One step of the policy head towards the teacher's action means, at PPO's learning rate x
+        weight; (loss, samples taught)."""
         params = list(self._raw_actor.mlp.parameters())
         with torch.autocast(torch.device(self.device).type, torch.bfloat16, enabled=self.use_mixed_precision):
             loss, taught = self.kickstart.loss(self._raw_actor, obs)
@@ -124,7 +129,7 @@ class EstimatorPPO(MirrorPPO):
             return 0.0, 0
         nn.utils.clip_grad_norm_(params, self.max_grad_norm)
         for group in self.kickstart_optimizer.param_groups:
-            group["lr"] = self.learning_rate  # PPO's adaptive rate
+            group["lr"] = self.learning_rate * weight  # PPO's adaptive rate, scaled
         self.kickstart_optimizer.step()
         return (0.0 if loss is None else loss.item()), taught
 

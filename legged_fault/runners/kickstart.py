@@ -30,7 +30,12 @@ class KickstartCfg:
     teacher: str = ""  # a checkpoint of `legged-fault train` on this env's observations; "" = off
     joints: str = ""  # the faulty joints whose samples it teaches, comma-separated JOINT_NAMES: "FL_calf"
     mirror: bool = True  # and the samples whose faulty joint is the mirror image of one of them
-    weight: float = 1.0  # of the mean squared action-mean error, a step of its own after PPO's
+    # scales the learning rate (PPO's adaptive one) of the step on the mean squared action-mean error, a
+    # step of its own after PPO's: under that step's own Adam a scaled loss would change nothing
+    weight: float = 1.0
+    # > 0: the weight falls linearly to 0 over this many iterations of training and the teacher then
+    # rests, so the student's own returns have the last word (Schmitt et al. anneal it too); 0: it stays
+    anneal_iterations: int = 0
 
     @property
     def joint_names(self) -> list[str]:
@@ -47,6 +52,9 @@ class KickstartCfg:
                               f"teaches, of {', '.join(JOINT_NAMES)}")
         if self.weight <= 0:
             raise ConfigError(f"algorithm.kickstart.weight must be > 0, got {self.weight}")
+        if self.anneal_iterations < 0:
+            raise ConfigError(f"algorithm.kickstart.anneal_iterations must be >= 0 (0: no annealing), "
+                              f"got {self.anneal_iterations}")
 
 
 def load_teacher(cfg: KickstartCfg, obs: TensorDict, device: str) -> LoadedPolicy:
@@ -60,11 +68,17 @@ def load_teacher(cfg: KickstartCfg, obs: TensorDict, device: str) -> LoadedPolic
 
 class Kickstart:
     def __init__(self, cfg: KickstartCfg, teacher: LoadedPolicy, mirror: TaskMirror | None, device: str) -> None:
-        self.teacher, self.weight = teacher, cfg.weight
+        self.teacher, self.cfg = teacher, cfg
         self.joints = torch.tensor([joint_index(name) for name in cfg.joint_names], device=device)
         self.mirror = mirror if cfg.mirror else None
         # f_t mirrors as a permutation of the joints: the mirror image of joint j is perm[j]
         self.mirrored_joints = None if self.mirror is None else self.mirror.obs["fault"].perm[self.joints]
+
+    def weight(self, iteration: int) -> float:
+        """The step's weight at this iteration of training (0 once annealed out)."""
+        if not self.cfg.anneal_iterations:
+            return self.cfg.weight
+        return self.cfg.weight * max(0.0, 1.0 - iteration / self.cfg.anneal_iterations)
 
     def targets(self, obs: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
         """(mask of the taught samples, the teacher's action means for them)."""
@@ -82,10 +96,10 @@ class Kickstart:
         return taught, target
 
     def loss(self, actor, obs: TensorDict) -> tuple[torch.Tensor | None, int]:
-        """The weighted error of the actor's action mean against the teacher's on the taught samples
+        """The mean squared error of the actor's action mean against the teacher's on the taught samples
         (None where the batch holds none), and how many samples it taught."""
         taught, target = self.targets(obs)
         count = len(target)
         if count == 0:
             return None, 0
-        return self.weight * F.mse_loss(actor(obs[taught]), target), count
+        return F.mse_loss(actor(obs[taught]), target), count
