@@ -76,12 +76,12 @@ class EstimatorPPO(MirrorPPO):
         sums: dict[str, float] = {}
         count = taught = 0
         actor, estimator = self._raw_actor, self._raw_actor.estimator
-        kick_weight = self.kickstart.weight(self.iteration) if self.kickstart else 0.0
+        kick_weight = 0.0
         if self.kickstart:
-            sums["kickstart"] = 0.0
+            kick_weight, sums["kickstart"] = self.kickstart.weight(self.iteration), 0.0
         for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
             obs = batch.observations
-            if kick_weight > 0:  # annealed out: the teacher rests
+            if kick_weight > 0:  # 0 without a teacher, or once annealed out: then the teacher rests
                 loss, n = self._kickstart_step(obs, kick_weight)
                 sums["kickstart"] += loss
                 taught += n
