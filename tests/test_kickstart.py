@@ -16,10 +16,11 @@ from tests.task_helpers import force
 from tests.test_training import make_runner, rollout, small_cfg
 
 
-def _kickstarted(tmp_path, teacher, joints: str = "FL_calf", mirror: bool = True):
+def _kickstarted(tmp_path, teacher, joints: str = "FL_calf", mirror: bool = True, anneal_iterations: int = 0):
     return make_runner(small_cfg(tmp_path, **{"algorithm.kickstart.teacher": str(teacher),
                                               "algorithm.kickstart.joints": joints,
-                                              "algorithm.kickstart.mirror": mirror}))
+                                              "algorithm.kickstart.mirror": mirror,
+                                              "algorithm.kickstart.anneal_iterations": anneal_iterations}))
 
 
 def _stored_batch(runner, specs: list[str]):
@@ -44,9 +45,7 @@ def test_kickstart_pulls_the_policy_towards_the_teacher_on_the_taught_fault_only
 
 
 def test_the_weight_scales_the_step_and_annealing_rests_the_teacher(tmp_path, tiny_run):
-    runner = make_runner(small_cfg(tmp_path, **{"algorithm.kickstart.teacher": str(tiny_run("dreamflex")),
-                                                "algorithm.kickstart.joints": "FL_calf",
-                                                "algorithm.kickstart.anneal_iterations": 4}))
+    runner = _kickstarted(tmp_path, tiny_run("dreamflex"), anneal_iterations=4)
     alg = runner.alg
     assert [alg.kickstart.weight(i) for i in (0, 2, 4, 9)] == [1.0, 0.5, 0.0, 0.0]
     taught = _stored_batch(runner, ["FL_calf:locked"])
