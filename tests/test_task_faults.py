@@ -167,13 +167,13 @@ def _curriculum(**kw) -> tuple[FailureCurriculum, torch.Tensor, torch.Tensor]:
     return FailureCurriculum(FaultCfg(**kw), env_default, ranges), env_default, ranges
 
 
-def _finish(cur: FailureCurriculum, scores: list[float], kind: int = 1, level: int | None = None) -> None:
+def _finish(cur: FailureCurriculum, scores: list[float], kind: int = 1, level: list[int] | None = None) -> None:
     """Record finished episodes with these scores, each with one faulty joint (kind 0: healthy),
-    drawn at `level` (default: the curriculum's present level)."""
+    drawn at the (q_cen, k_tau) range levels `level` (default: the curriculum's present ones)."""
     n = len(scores)
     kinds = torch.zeros(n, 12, dtype=torch.long)
     kinds[:, 5] = kind
-    drawn = torch.full((n,), cur.level if level is None else level)
+    drawn = (cur.level if level is None else torch.tensor(level)).expand(n, 2)
     cur.record(kinds, torch.zeros(n, dtype=torch.bool), torch.tensor(scores), drawn)
 
 
@@ -183,14 +183,14 @@ def test_failure_curriculum_widens_only_past_the_threshold_by_the_stated_steps()
     assert not cur.update()  # no faulty episode has finished yet
     _finish(cur, [0.25, 0.75])  # mean 0.5: at the threshold is not past it
     assert not cur.update()
-    assert torch.equal(cur.q_low, default) and cur.k_low.item() == 0.25 and cur.level == 0
+    assert torch.equal(cur.q_low, default) and cur.k_low.item() == 0.25 and cur.level.tolist() == [0, 0]
     _finish(cur, [0.9, 0.9])  # decayed sums: (1.0 x 0.95 + 1.8) / (2 x 0.95 + 2) = 0.705
-    assert cur.success() == pytest.approx((1.0 * FALL_DECAY + 1.8) / (2 * FALL_DECAY + 2))
+    assert cur.success().item() == pytest.approx((1.0 * FALL_DECAY + 1.8) / (2 * FALL_DECAY + 2))
     assert cur.update()
     torch.testing.assert_close(cur.q_low, default - 0.05)
     torch.testing.assert_close(cur.q_high, default + 0.05)
     assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
-    assert cur.success() == 0.0 and not cur.update()  # the new ranges wait for episodes of their own
+    assert cur.success().item() == 0.0 and not cur.update()  # the new ranges wait for episodes of their own
     for _ in range(200):
         _finish(cur, [1.0])
         cur.update()
@@ -203,17 +203,43 @@ def test_failure_curriculum_widens_only_past_the_threshold_by_the_stated_steps()
 def test_failure_curriculum_is_judged_by_faulty_episodes_of_the_present_ranges_only():
     cur, default, _ = _curriculum()
     _finish(cur, [1.0] * 50, kind=0)  # healthy episodes, however good, do not widen it
-    assert not cur.update() and cur.success() == 0.0
+    assert not cur.update() and cur.success().item() == 0.0
     _finish(cur, [0.9], kind=2)  # a weakened motor counts as a fault
-    assert cur.update() and cur.level == 1
-    _finish(cur, [1.0] * 50, level=0)  # drawn from the ranges before the widening
-    assert not cur.update() and cur.level == 1
+    assert cur.update() and cur.level.tolist() == [1, 1]
+    _finish(cur, [1.0] * 50, level=[0, 0])  # drawn from the ranges before the widening
+    assert not cur.update() and cur.level.tolist() == [1, 1]
     _finish(cur, [0.1, 0.2])  # the present ranges' episodes: falls that forgo most of their reward
-    _finish(cur, [1.0] * 50, level=0)
-    assert cur.success() == pytest.approx(0.15) and not cur.update()
+    _finish(cur, [1.0] * 50, level=[0, 0])
+    assert cur.success().item() == pytest.approx(0.15) and not cur.update()
     again, _, _ = _curriculum()
     again.load_state_dict(cur.state_dict())
-    assert again.level == 1 and again.success() == pytest.approx(cur.success())
+    assert again.level.tolist() == [1, 1] and again.success().item() == pytest.approx(cur.success().item())
+    # a checkpoint from before the two levels: one level for both ranges, one score
+    old = cur.state_dict() | {"level": 1, "score_sum": cur.score_sum[0], "score_count": cur.score_count[0]}
+    again.load_state_dict(old)
+    assert again.level.tolist() == [1, 1] and again.success().item() == pytest.approx(0.15)
+
+
+def test_per_kind_pacing_widens_each_range_by_its_own_faults():
+    cur, default, _ = _curriculum(pacing="per_kind")
+    _finish(cur, [0.9] * 4, kind=2)  # weakened motors that walk widen k_tau's range alone
+    _finish(cur, [0.1] * 4, kind=1)  # locked joints that fall keep q_cen's
+    assert cur.success().tolist() == pytest.approx([0.1, 0.9])
+    assert cur.update() and cur.level.tolist() == [0, 1]
+    assert torch.equal(cur.q_low, default) and cur.k_low.item() == pytest.approx(0.25 - 0.0125)
+    # the weakened episodes drawn before that widening no longer judge it; the locked ones still do
+    _finish(cur, [1.0] * 4, kind=2, level=[0, 0])
+    _finish(cur, [0.9] * 40, kind=1, level=[0, 1])
+    assert cur.update() and cur.level.tolist() == [1, 1]
+    torch.testing.assert_close(cur.q_low, default - 0.05)
+    assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
+    # a checkpoint of joint pacing resumed with per-kind pacing keeps its ranges, and scores afresh
+    joint, _, _ = _curriculum()
+    _finish(joint, [0.9])
+    assert joint.update()
+    cur.load_state_dict(joint.state_dict())
+    assert cur.level.tolist() == [1, 1] and cur.success().tolist() == [0.0, 0.0]
+    assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
 
 
 def test_failure_curriculum_off_samples_the_full_ranges():
@@ -233,12 +259,12 @@ def test_env_updates_the_failure_curriculum_at_most_once_per_interval():
     levels = []
     for a in random_actions(23, 4):
         env.step(a)
-        levels.append(env.faults.curriculum.level)
+        levels.append(env.faults.curriculum.level.tolist())
     changes = [t + 1 for t in range(1, len(levels)) if levels[t] != levels[t - 1]]
     # at 7 on the episodes of steps 0-5; the episodes drawn at step 5 ran at the old ranges, those
     # drawn at step 10 end at 15 and widen at the update of step 21
     assert changes == [7, 21]
-    assert levels[-1] == 2
+    assert levels[-1] == [2, 2]
     assert env.faults.curriculum.k_low.item() == pytest.approx(0.25 - 2 * 0.0125)
 
 
@@ -251,7 +277,7 @@ def test_env_scores_an_episode_by_its_task_reward_over_a_full_episode():
     for _ in range(5):
         env.step(torch.zeros(4, 12))
     assert env.faults.curriculum.score_count.item() == 4
-    assert 0.8 < env.faults.curriculum.success() <= 1.0
+    assert 0.8 < env.faults.curriculum.success().item() <= 1.0
 
 
 def test_env_never_widens_when_the_threshold_is_not_passed():
@@ -259,7 +285,7 @@ def test_env_never_widens_when_the_threshold_is_not_passed():
     env = FaultLocomotionEnv(cfg)
     for a in random_actions(30, 4):
         env.step(a)
-    assert env.faults.curriculum.level == 0
+    assert env.faults.curriculum.level.tolist() == [0, 0]
     assert torch.equal(env.faults.curriculum.q_low, env.default_joint_pos)
 
 
@@ -280,7 +306,7 @@ def _record_fl_calf_falling_most(cur: FailureCurriculum) -> None:
     kind = torch.zeros(1200, 12, dtype=torch.long)
     kind[torch.arange(1200), torch.arange(1200) % 12] = 1
     fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)
-    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, dtype=torch.long))
+    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, 2, dtype=torch.long))
 
 
 def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
@@ -320,7 +346,7 @@ def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
     cur, _, _ = _curriculum()
     kind = torch.zeros(10, 12, dtype=torch.long)
     kind[:, 4] = 2
-    cur.record(kind, torch.ones(10, dtype=torch.bool), torch.zeros(10), torch.zeros(10, dtype=torch.long))
+    cur.record(kind, torch.ones(10, dtype=torch.bool), torch.zeros(10), torch.zeros(10, 2, dtype=torch.long))
     torch.testing.assert_close(cur.draw_weights(), torch.full((2, 12), 1 / 12))
     cur.update()
     assert cur.episodes[1, 4].item() == pytest.approx(10 * FALL_DECAY)
@@ -335,7 +361,7 @@ def test_joint_weights_restrict_the_draw_to_the_named_joints_in_their_ratio():
     assert cur.cfg.joint_weights == tuple(3.0 if i == FL_CALF else 1.0 if i == FR_CALF else 0.0 for i in range(12))
     kind = torch.zeros(200, 12, dtype=torch.long)
     kind[:100, FL_CALF], kind[100:, RR_THIGH] = 1, 1
-    cur.record(kind, torch.ones(200, dtype=torch.bool), torch.zeros(200), torch.zeros(200, dtype=torch.long))
+    cur.record(kind, torch.ones(200, dtype=torch.bool), torch.zeros(200), torch.zeros(200, 2, dtype=torch.long))
     n = 40_000
     counts = _draw_counts(cur, n, locked_probability=1.0)
     assert counts.sum().item() == n and counts[FL_CALF] + counts[FR_CALF] == n  # a weight of 0 never fails

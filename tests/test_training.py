@@ -317,6 +317,7 @@ def test_loaded_checkpoint_acts_deterministically(tmp_path):
     (["--num-envs", "0"], ["num_envs"]),
     (["--experiment", "nosuch"], ["unknown experiment", "cpu", "paper"]),
     (["--set", "algorithm.mixed_precision=fast"], ["mixed_precision", "off, on, auto"]),
+    (["--set", "task.faults.pacing=apart"], ["faults.pacing", "joint, per_kind"]),
 ])
 def test_train_rejects_bad_input_in_one_line(capsys, argv, words):
     assert cli.main(["train", *argv]) == 2

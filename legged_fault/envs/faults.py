@@ -16,6 +16,7 @@ from legged_fault.envs.robot import JOINT_NAMES, joint_index
 
 FAULT_KINDS = ("locked", "weakened")
 HEALTHY, LOCKED, WEAKENED = 0, 1, 2
+PACINGS = ("joint", "per_kind")
 
 
 @dataclass
@@ -34,6 +35,9 @@ class FaultCfg:
     k_max: float = 0.25
     reward_threshold: float = 0.6
     update_interval: int = 24  # policy steps between updates: one rsl-rl iteration at its default
+    # "joint" (paper): one test of all faulty episodes widens both ranges; "per_kind": the locked
+    # episodes widen the q_cen ranges and the weakened ones the k_tau range, each on its own
+    pacing: str = "joint"
     # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
     # rate instead of being uniform, so the faults the policy still falls with come more often
     hard_fault_share: float = 0.0
@@ -60,6 +64,8 @@ class FaultCfg:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
         if not 0.0 <= self.k_max <= 1.0:
             raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
+        if self.pacing not in PACINGS:
+            raise ConfigError(f"faults.pacing {self.pacing!r} is unknown; allowed: {', '.join(PACINGS)}")
         for name in ("lock_threshold", "update_interval", "hard_fault_power"):
             check_positive(f"faults.{name}", getattr(self, name))
 
@@ -131,28 +137,34 @@ class FailureCurriculum:
         self.q_low = default_pos.clone() if cfg.curriculum else self.q_min.clone()
         self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
         self.k_low = torch.tensor(start)
-        self.level = 0  # number of widenings so far
+        self.level = torch.zeros(2, dtype=torch.long)  # widenings so far of the q_cen and of the k_tau ranges
         self.joint_weights = torch.tensor(cfg.joint_weights)  # the configured draw, before the fall rates
         # decayed counts of finished episodes with each (locked, weakened) x joint fault, and of their falls
         self.episodes, self.falls = torch.zeros(2, 12), torch.zeros(2, 12)
-        # decayed sum and count of the scores of the faulty episodes drawn at the present level
-        self.score_sum, self.score_count = torch.tensor(0.0), torch.tensor(0.0)
+        # decayed sum and count of the scores of the faulty episodes drawn at the present level, one
+        # pair per judged group: all faults together (joint pacing) or (locked, weakened)
+        groups = 1 if cfg.pacing == "joint" else 2
+        self.score_sum, self.score_count = torch.zeros(groups), torch.zeros(groups)
 
     def record(self, kind: torch.Tensor, fell: torch.Tensor, score: torch.Tensor, drawn_level: torch.Tensor) -> None:
         """Count finished episodes: (n, 12) fault kinds they ran with, (n,) whether they fell, their
-        task reward as a share of the most a full episode earns, and the level their faults were
-        drawn at. Only the episodes of the present ranges judge them: episodes drawn before the last
-        widening would let the ranges run ahead of what the policy has been tried on."""
+        task reward as a share of the most a full episode earns, and the (n, 2) levels of the q_cen
+        and k_tau ranges their faults were drawn at. Only the episodes of the present ranges judge
+        them: episodes drawn before the last widening would let the ranges run ahead of what the
+        policy has been tried on."""
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
         self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
         self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
-        judged = ((kind != HEALTHY).any(1) & (drawn_level == self.level)).float()
-        self.score_sum += (score * judged).sum().cpu()  # a mask, not an index: no extra device sync
-        self.score_count += judged.sum().cpu()
+        judged = faulty.amax(2).T.bool() & (drawn_level == self.level.to(drawn_level.device))  # (n, 2)
+        if len(self.score_sum) == 1:
+            judged = judged.any(1, keepdim=True)
+        judged = judged.float()  # a mask, not an index: no extra device sync
+        self.score_sum += (score[:, None] * judged).sum(0).cpu()
+        self.score_count += judged.sum(0).cpu()
 
-    def success(self) -> float:
-        """The faulty episodes' mean score at the present level (0 before one has finished)."""
-        return float(self.score_sum / self.score_count) if self.score_count > 0 else 0.0
+    def success(self) -> torch.Tensor:
+        """The faulty episodes' mean score at the present level, per judged group (0 before one has finished)."""
+        return torch.where(self.score_count > 0, self.score_sum / self.score_count.clamp(min=1e-12), 0.0)
 
     def fall_rates(self) -> torch.Tensor:
         """(2, 12) fall rate per (kind, joint), with one fall in two episodes as the prior."""
@@ -168,17 +180,21 @@ class FailureCurriculum:
         return (1.0 - share) * base / base.sum() + share * hard / hard.sum(1, keepdim=True)
 
     def update(self) -> bool:
-        """Age the counts; widen once if the faulty episodes of the present level passed the threshold."""
+        """Age the counts; widen each range once whose faulty episodes of the present level passed the threshold."""
         for count in (self.episodes, self.falls, self.score_sum, self.score_count):
             count.mul_(FALL_DECAY)
-        if not self.cfg.curriculum or self.score_count == 0 or self.success() <= self.cfg.reward_threshold:
+        passed = (self.score_count > 0) & (self.success() > self.cfg.reward_threshold)
+        if not self.cfg.curriculum or not passed.any():
             return False
-        self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
-        self.q_high = torch.minimum(self.q_high + self.cfg.delta_q, self.q_max)
-        self.k_low = torch.clamp(self.k_low - self.cfg.delta_k, min=0.0)
-        self.level += 1
-        self.score_sum.zero_()
-        self.score_count.zero_()
+        widen_q, widen_k = passed.expand(2).tolist()  # joint pacing: its one group widens both
+        if widen_q:
+            self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
+            self.q_high = torch.minimum(self.q_high + self.cfg.delta_q, self.q_max)
+        if widen_k:
+            self.k_low = torch.clamp(self.k_low - self.cfg.delta_k, min=0.0)
+        self.level += torch.tensor([widen_q, widen_k])
+        self.score_sum[passed] = 0.0
+        self.score_count[passed] = 0.0
         return True
 
     def state_dict(self) -> dict:
@@ -188,11 +204,14 @@ class FailureCurriculum:
 
     def load_state_dict(self, state: dict) -> None:
         self.q_low, self.q_high = state["q_low"].clone(), state["q_high"].clone()
-        self.k_low, self.level = state["k_low"].clone(), int(state["level"])
+        self.k_low = state["k_low"].clone()
+        self.level = torch.as_tensor(state["level"]).expand(2).clone()  # older checkpoints: one shared level
         if "falls" in state:  # checkpoints from before the weighted draw start it from the prior
             self.episodes, self.falls = state["episodes"].clone(), state["falls"].clone()
-        if "score_sum" in state:  # checkpoints from before the faulty-episode score start it empty
-            self.score_sum, self.score_count = state["score_sum"].clone(), state["score_count"].clone()
+        # checkpoints from before the faulty-episode score, or of the other pacing, start it empty
+        if "score_sum" in state and state["score_sum"].reshape(-1).shape == self.score_sum.shape:
+            self.score_sum = state["score_sum"].reshape(-1).clone()
+            self.score_count = state["score_count"].reshape(-1).clone()
 
 
 class JointFaults:
@@ -211,7 +230,7 @@ class JointFaults:
         self.hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
         self.onset = torch.zeros(n, device=dev)
         self.active = torch.zeros(n, dtype=torch.bool, device=dev)
-        self.drawn_level = torch.zeros(n, dtype=torch.long, device=dev)  # curriculum level of each draw
+        self.drawn_level = torch.zeros(n, 2, dtype=torch.long, device=dev)  # curriculum levels of each draw
 
     @property
     def vector(self) -> torch.Tensor:
@@ -252,7 +271,7 @@ class JointFaults:
             onset = cfg.onset[0] + (cfg.onset[1] - cfg.onset[0]) * u(n)
         self.kind[env_ids], self.q_cen[env_ids], self.k_tau[env_ids] = kind, q_cen, k_tau
         self.hold[env_ids], self.onset[env_ids] = hold, onset
-        self.drawn_level[env_ids] = self.curriculum.level
+        self.drawn_level[env_ids] = self.curriculum.level.to(dev)
         self.active[env_ids] = False
         later = env_ids[onset > 0]  # healthy until their onset; the rest set in at update(), now
         if len(later):

@@ -374,7 +374,11 @@ class FaultLocomotionEnv(VecEnv):
         cur = self.faults.curriculum
         log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
-        log["Curriculum/fault_success"] = torch.tensor(cur.success())
+        success = cur.success()
+        if len(success) == 1:
+            log["Curriculum/fault_success"] = success[0]
+        else:
+            log["Curriculum/fault_success_locked"], log["Curriculum/fault_success_weakened"] = success
         log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
         rates = cur.fall_rates()[:, cur.joint_weights > 0]  # over the joints that can fail
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
