@@ -242,6 +242,23 @@ def test_per_kind_pacing_widens_each_range_by_its_own_faults():
     assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
 
 
+def test_full_k_range_share_trains_limp_motors_from_the_start_without_judging_the_curriculum():
+    n = 4000
+    cfg = FaultCfg(fault_probability=1.0, locked_probability=0.0, full_k_range_share=0.25)
+    faults = JointFaults(cfg, SimpleNamespace(num_envs=n), torch.zeros(12), torch.tensor([[-1.0, 1.0]] * 12),
+                         torch.Generator().manual_seed(0))
+    faults.sample(torch.arange(n))
+    k = faults.k_tau[faults.kind == 2]
+    assert len(k) == n
+    full = k < 0.25  # the curriculum starts at k_L = k_max = 0.25: every other motor draws 0.25
+    assert abs(full.float().mean().item() - 0.25) < 0.03 and (k[~full] == 0.25).all()
+    assert k.min() < 0.01 and abs(k[full].mean().item() - 0.125) < 0.01  # U(0, 0.25)
+    # the curriculum's ranges are judged by the others alone
+    faults.curriculum.record(faults.kind, torch.zeros(n, dtype=torch.bool), full.float(), faults.drawn_level)
+    assert faults.curriculum.score_count.item() == (~full).sum().item()
+    assert faults.curriculum.success().item() == 0.0
+
+
 def test_failure_curriculum_off_samples_the_full_ranges():
     cur, _, ranges = _curriculum(curriculum=False)
     assert torch.equal(cur.q_low, ranges[:, 0]) and torch.equal(cur.q_high, ranges[:, 1])

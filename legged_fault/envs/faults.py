@@ -38,6 +38,10 @@ class FaultCfg:
     # "joint" (paper): one test of all faulty episodes widens both ranges; "per_kind": the locked
     # episodes widen the q_cen ranges and the weakened ones the k_tau range, each on its own
     pacing: str = "joint"
+    # beyond the paper: this share of the envs draws its weakened motors' k_tau from U(0, k_max)
+    # whatever the curriculum's k_L, so limp motors are trained on from the start; those motors do
+    # not judge the curriculum
+    full_k_range_share: float = 0.0
     # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
     # rate instead of being uniform, so the faults the policy still falls with come more often
     hard_fault_share: float = 0.0
@@ -55,7 +59,7 @@ class FaultCfg:
         if self.max_faulty_joints > can_fail:
             raise ConfigError(f"faults.max_faulty_joints {self.max_faulty_joints} is more than the {can_fail} "
                               "joints faults.joint_weights lets fail")
-        for name in ("fault_probability", "locked_probability", "hard_fault_share"):
+        for name in ("fault_probability", "locked_probability", "hard_fault_share", "full_k_range_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"faults.{name} must be in [0, 1], got {getattr(self, name)}")
         if not 1 <= self.max_faulty_joints <= len(JOINT_NAMES):
@@ -155,9 +159,11 @@ class FailureCurriculum:
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
         self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
         self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
-        judged = faulty.amax(2).T.bool() & (drawn_level == self.level.to(drawn_level.device))  # (n, 2)
-        if len(self.score_sum) == 1:
-            judged = judged.any(1, keepdim=True)
+        has = faulty.amax(2).T.bool()  # (n, 2): a locked joint, a weakened motor
+        present = drawn_level == self.level.to(drawn_level.device)
+        judged = has & present
+        if len(self.score_sum) == 1:  # joint pacing: every fault of the episode from the present ranges
+            judged = judged.any(1, keepdim=True) & ~(has & ~present).any(1, keepdim=True)
         judged = judged.float()  # a mask, not an index: no extra device sync
         self.score_sum += (score[:, None] * judged).sum(0).cpu()
         self.score_count += judged.sum(0).cpu()
@@ -248,6 +254,7 @@ class JointFaults:
             return
         dev = self.kind.device
         kind, q_cen, k_tau, hold = self._scenario_state(self.scenario or FaultScenario(), n)
+        drawn = self.curriculum.level.to(dev).expand(n, 2).clone()  # the range levels they are drawn at
         if self.scenario is not None:
             onset = torch.full((n,), self.scenario.onset, device=dev)
         else:
@@ -266,12 +273,16 @@ class JointFaults:
             kind[chosen & ~locked] = WEAKENED
             q_low, q_high = cur.q_low.to(dev), cur.q_high.to(dev)
             q_cen = torch.where(kind == LOCKED, q_low + (q_high - q_low) * u(n, 12), q_cen)
-            k_low = cur.k_low.to(dev)
+            k_low = cur.k_low.to(dev).expand(n, 1)
+            if cfg.full_k_range_share > 0:  # drawn only when asked, so the default keeps its random stream
+                full = u(n) < cfg.full_k_range_share
+                k_low = torch.where(full[:, None], 0.0, k_low)
+                drawn[full, 1] = -1  # of no level: they never judge the k_tau range
             k_tau = torch.where(kind == WEAKENED, k_low + (cfg.k_max - k_low) * u(n, 12), k_tau)
             onset = cfg.onset[0] + (cfg.onset[1] - cfg.onset[0]) * u(n)
         self.kind[env_ids], self.q_cen[env_ids], self.k_tau[env_ids] = kind, q_cen, k_tau
         self.hold[env_ids], self.onset[env_ids] = hold, onset
-        self.drawn_level[env_ids] = self.curriculum.level.to(dev)
+        self.drawn_level[env_ids] = drawn
         self.active[env_ids] = False
         later = env_ids[onset > 0]  # healthy until their onset; the rest set in at update(), now
         if len(later):
