@@ -162,7 +162,7 @@ class FailureCurriculum:
         has = faulty.amax(2).T.bool()  # (n, 2): a locked joint, a weakened motor
         present = drawn_level == self.level.to(drawn_level.device)
         judged = has & present
-        if len(self.score_sum) == 1:  # joint pacing: every fault of the episode from the present ranges
+        if self.cfg.pacing == "joint":  # one group: every fault of the episode from the present ranges
             judged = judged.any(1, keepdim=True) & ~(has & ~present).any(1, keepdim=True)
         judged = judged.float()  # a mask, not an index: no extra device sync
         self.score_sum += (score[:, None] * judged).sum(0).cpu()

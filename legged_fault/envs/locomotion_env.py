@@ -375,7 +375,7 @@ class FaultLocomotionEnv(VecEnv):
         log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
         success = cur.success()
-        if len(success) == 1:
+        if cur.cfg.pacing == "joint":
             log["Curriculum/fault_success"] = success[0]
         else:
             log["Curriculum/fault_success_locked"], log["Curriculum/fault_success_weakened"] = success
