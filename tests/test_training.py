@@ -132,10 +132,12 @@ def test_ppo_ratio_starts_at_one(tmp_path, mixed):
 
 def test_mixed_precision_auto_takes_bfloat16_only_where_the_cpu_multiplies_it_natively(monkeypatch):
     cfg = AlgorithmCfg(mixed_precision="auto")
-    for amx in (False, True):
+    for amx, avx512_bf16 in ((False, False), (True, False), (False, True), (True, True)):
         monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda amx=amx: amx)
-        assert train_cfg("dreamflex", cfg, device="cpu")["algorithm"]["use_mixed_precision"] is amx
-        assert train_cfg("kim", cfg, "student", device="cpu")["algorithm"]["use_mixed_precision"] is amx
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v)
+        native = amx or avx512_bf16
+        assert train_cfg("dreamflex", cfg, device="cpu")["algorithm"]["use_mixed_precision"] is native
+        assert train_cfg("kim", cfg, "student", device="cpu")["algorithm"]["use_mixed_precision"] is native
     assert train_cfg("dreamflex", AlgorithmCfg(mixed_precision="off"))["algorithm"]["use_mixed_precision"] is False
     assert train_cfg("dreamflex", AlgorithmCfg(mixed_precision="on"))["algorithm"]["use_mixed_precision"] is True
 

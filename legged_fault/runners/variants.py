@@ -90,13 +90,14 @@ class AlgorithmCfg:
 
 def use_bfloat16(setting: str, device: str) -> bool:
     """Resolve `mixed_precision` on a device. `auto` takes a CUDA GPU with bfloat16 support, or a
-    CPU with AMX tiles: without them a CPU's bfloat16 matrix product runs no faster than float32's
-    (AVX512-BF16) or several times slower (emulated)."""
+    CPU that multiplies bfloat16 natively: AMX tiles or AVX512-BF16 (a 6144 x 512 by 512 x 256
+    product 2.3x faster than float32 on a 2-core AMD EPYC with AVX512-BF16). Elsewhere bfloat16 is
+    emulated and several times slower."""
     if setting != "auto":
         return setting == "on"
     if torch.device(device).type == "cuda":
         return torch.cuda.is_bf16_supported()
-    return getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)()  # torch < 2.3 cannot tell
+    return torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
 
 
 def check_variant(name: str) -> None:
