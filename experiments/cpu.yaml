@@ -6,8 +6,8 @@ variant: dreamflex
 max_iterations: 700
 log_dir: runs/dreamflex_cpu
 algorithm:
-  # bfloat16 updates where the CPU has AMX (1.4x faster iterations, the same learning curve:
-  # README "Mixed precision"); float32 elsewhere
+  # bfloat16 updates where the CPU multiplies it natively, AMX or AVX512-BF16 (1.2-1.4x faster
+  # iterations, the same learning curve: README "Mixed precision"); float32 elsewhere
   mixed_precision: auto
 task:
   sim:

@@ -1,17 +1,20 @@
 """Train a variant: `legged-fault train ...`, or `torchrun --nproc_per_node=K -m legged_fault.train ...`.
 
-An experiment is a YAML file of TrainCfg overrides (experiments/NAME.yaml); the command line
-overrides it in turn. Each run folder holds the checkpoints model_<iteration>.pt, the
-tensorboard events, the resolved config (config.yaml) and the code version (version.txt).
+An experiment is a YAML file of TrainCfg overrides (experiments/NAME.yaml; `extends: NAME` takes
+another's first); the command line overrides it in turn. Each run folder holds the checkpoints
+model_<iteration>.pt, the tensorboard events, the resolved config (config.yaml) and the code
+version (version.txt). An experiment's `stages` are runs trained first, in subfolders of its own:
+a kickstart teacher, say, whose last checkpoint the run itself then learns from.
 """
 
 from __future__ import annotations
 
+import copy
 import os
 import re
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import torch
@@ -21,10 +24,32 @@ import legged_fault
 from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, apply_overrides, flatten, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
+from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
 
 EXPERIMENTS = Path(legged_fault.__file__).resolve().parent.parent / "experiments"
 DEFAULT_EXPERIMENT = "cpu"
+
+
+@dataclass
+class StageCfg:
+    """A run trained before the experiment's own, in <log_dir>/<folder>. It takes the experiment's
+    settings without its stages and its kickstart teacher, `set` on top; a stage whose folder an
+    earlier stage trained goes on from that stage's settings (a resume with `set` on top)."""
+    folder: str
+    max_iterations: int  # the folder's iterations when the stage ends
+    set: dict = field(default_factory=dict)  # TrainCfg overrides by dotted key
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.folder, str) or Path(self.folder).name != self.folder or self.folder in ("", ".", ".."):
+            raise ConfigError(f"stages: folder {self.folder!r} must be a plain folder name, e.g. calf_teacher")
+        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+            raise ConfigError(f"stages: {self.folder}: max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+        if not isinstance(self.set, dict):
+            raise ConfigError(f"stages: {self.folder}: set must map dotted config keys to values")
+
+
+STAGE_KEYS = tuple(f.name for f in fields(StageCfg))
 
 
 @dataclass
@@ -36,11 +61,20 @@ class TrainCfg:
     device: str = "cpu"
     task: TaskCfg = field(default_factory=TaskCfg)
     algorithm: AlgorithmCfg = field(default_factory=AlgorithmCfg)
+    stages: list[StageCfg] = field(default_factory=list)  # trained first, in order (StageCfg)
 
     def __post_init__(self) -> None:
         check_variant(self.variant)
         if self.max_iterations < 1:
             raise ConfigError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if not isinstance(self.stages, list):
+            raise ConfigError("stages is a list of {folder, max_iterations, set}, set in an experiment file")
+        for i, stage in enumerate(self.stages):
+            if isinstance(stage, dict):
+                unknown = set(stage) - set(STAGE_KEYS)
+                if unknown:
+                    raise ConfigError(f"stages[{i}]: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(STAGE_KEYS)}")
+                self.stages[i] = StageCfg(**stage)
 
 
 def experiment_path(name: str) -> Path:
@@ -58,11 +92,51 @@ def experiment_path(name: str) -> Path:
 
 def load_experiment(name: str, overrides: dict | None = None) -> TrainCfg:
     """TrainCfg from an experiment YAML, then `overrides` (dotted keys) on top; validated."""
-    data = yaml.safe_load(experiment_path(name).read_text()) or {}
-    data.pop("sweep", None)  # a sweep file's own section (legged_fault.sweep)
     cfg = TrainCfg()
-    apply_overrides(cfg, flatten(data) | (overrides or {}))
+    apply_overrides(cfg, _experiment_overrides(name) | (overrides or {}))
     return cfg
+
+
+def _experiment_overrides(name: str, seen: tuple[Path, ...] = ()) -> dict:
+    """An experiment file's settings as dotted keys, over those of the experiment it extends."""
+    path = experiment_path(name)
+    if path.resolve() in seen:
+        raise ConfigError(f"experiment {name!r} extends itself (through {' -> '.join(map(str, seen))})")
+    data = yaml.safe_load(path.read_text()) or {}
+    data.pop("sweep", None)  # a sweep file's own section (legged_fault.sweep)
+    parent = data.pop("extends", None)
+    if parent and Path(str(parent)).suffix in (".yaml", ".yml"):  # a file beside this one
+        parent = path.parent / str(parent)
+    base = _experiment_overrides(str(parent), (*seen, path.resolve())) if parent else {}
+    return base | flatten(data)
+
+
+def stage_cfgs(cfg: TrainCfg) -> list[TrainCfg]:
+    """The settings of each of cfg's stages, in order, every one checked before the first trains."""
+    start = copy.deepcopy(cfg)
+    start.stages, start.algorithm.kickstart = [], KickstartCfg()
+    latest: dict[str, TrainCfg] = {}
+    out = []
+    for stage in cfg.stages:
+        if stage.folder in latest and stage.max_iterations <= latest[stage.folder].max_iterations:
+            raise ConfigError(f"stages: {stage.folder} goes on to {stage.max_iterations} iterations, not past "
+                              f"the {latest[stage.folder].max_iterations} of its earlier stage")
+        own = copy.deepcopy(latest.get(stage.folder, start))
+        try:
+            apply_overrides(own, stage.set | {"max_iterations": stage.max_iterations,
+                                              "log_dir": str(Path(cfg.log_dir) / stage.folder)})
+        except ConfigError as exc:
+            raise ConfigError(f"stages: {stage.folder}: {exc}") from None
+        if own.stages:
+            raise ConfigError(f"stages: {stage.folder}: a stage has no stages of its own")
+        latest[stage.folder] = own
+        out.append(own)
+    return out
+
+
+def run_folders(cfg: TrainCfg) -> list[Path]:
+    """Every folder the run trains in: its stages' and its phases'."""
+    return list(dict.fromkeys([Path(s.log_dir) for s in stage_cfgs(cfg)] + list(phase_dirs(cfg).values())))
 
 
 def code_version() -> str:
@@ -131,8 +205,39 @@ def _keep_changed_config(config: Path, plain: dict, until: str) -> None:
 
 
 def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
-    """Train cfg.variant to cfg.max_iterations per phase; a resume goes on from each phase's last
-    checkpoint. Returns the final checkpoint of each phase."""
+    """Train cfg's stages, then cfg.variant to cfg.max_iterations per phase; a resume goes on from
+    the last checkpoint of the stage or phase it stopped in. Returns the final checkpoint of each phase."""
+    log_dir = str(cfg.log_dir)
+    cfg.algorithm.kickstart.teacher = cfg.algorithm.kickstart.teacher.replace("{log_dir}", log_dir)
+    stages = stage_cfgs(cfg)
+    if not stages:
+        return _train_run(cfg, resume)
+    own = [d for d in phase_dirs(cfg).values() if checkpoints(d)]
+    held = [Path(s.log_dir) for s in stages if checkpoints(s.log_dir)]
+    if not resume and (own or held):
+        raise ConfigError(f"{(own or held)[0]} already holds checkpoints: pass --resume to continue, or another --log-dir")
+    if resume and not (own or held):
+        raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir} or its stages' folders")
+    teacher = cfg.algorithm.kickstart.teacher
+    finals = {Path(s.log_dir) / f"model_{s.max_iterations - 1}.pt" for s in stages}
+    if teacher and Path(teacher) not in finals and not Path(teacher).is_file():
+        raise ConfigError(f"kickstart teacher {teacher!r} is neither a file nor the last checkpoint of a stage "
+                          f"({', '.join(sorted(map(str, finals)))})")
+    if teacher:
+        train_cfg(cfg.variant, cfg.algorithm, phases(cfg.variant)[-1], cfg.device)  # refuses a variant it cannot teach
+    if not own and _rank()[0] == 0:  # the run's own config first, so that a run killed in a stage resumes
+        Path(log_dir).mkdir(parents=True, exist_ok=True)
+        _write_text(Path(log_dir) / "config.yaml", yaml.safe_dump(to_plain(cfg), sort_keys=False))
+    for i, stage in enumerate(stages):
+        if trained(stage.log_dir) < stage.max_iterations:
+            if _rank()[0] == 0:
+                print(f"stage {i + 1}/{len(stages)}: {stage.log_dir} to {stage.max_iterations} iterations", flush=True)
+            _train_run(stage, resume=bool(checkpoints(stage.log_dir)))
+    return _train_run(cfg, resume=bool(own))
+
+
+def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
+    """One run without stages: cfg.variant to cfg.max_iterations per phase."""
     from legged_fault.envs.locomotion_env import FaultLocomotionEnv
     from legged_fault.runners.kickstart import load_teacher
     from legged_fault.runners.runner import FaultRunner, check_checkpoint, obs_layout, read_checkpoint

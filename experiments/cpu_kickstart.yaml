@@ -1,0 +1,20 @@
+# The CPU experiment with a teacher of the locked calves (README "Training on a CPU"): a specialist
+# of the locked front-left calf (that lock in every episode), trained on with all four calves in
+# the draw, then the generalist, kickstarted by it on the samples of a locked left calf and,
+# through the mirror, a right one. 650 + 350 iterations, each stage in a folder of the run's own.
+extends: cpu
+max_iterations: 350
+stages:
+  - folder: calf_teacher
+    max_iterations: 450
+    set:
+      task.faults.joint_weights: [0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+      task.faults.locked_probability: 1.0
+  - folder: calf_teacher
+    max_iterations: 650
+    set:
+      task.faults.joint_weights: [0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1]
+algorithm:
+  kickstart:
+    teacher: "{log_dir}/calf_teacher/model_649.pt"
+    joints: FL_calf,RL_calf
