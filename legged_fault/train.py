@@ -14,7 +14,7 @@ import os
 import re
 import subprocess
 import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
@@ -22,7 +22,7 @@ import yaml
 
 import legged_fault
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import ConfigError, apply_overrides, flatten, to_plain
+from legged_fault.config import ConfigError, apply_overrides, field_names, flatten, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
@@ -49,7 +49,7 @@ class StageCfg:
             raise ConfigError(f"stages: {self.folder}: set must map dotted config keys to values")
 
 
-STAGE_KEYS = tuple(f.name for f in fields(StageCfg))
+STAGE_KEYS = field_names(StageCfg)
 
 
 @dataclass
@@ -214,10 +214,7 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
         return _train_run(cfg, resume)
     own = [d for d in phase_dirs(cfg).values() if checkpoints(d)]
     held = [Path(s.log_dir) for s in stages if checkpoints(s.log_dir)]
-    if not resume and (own or held):
-        raise ConfigError(f"{(own or held)[0]} already holds checkpoints: pass --resume to continue, or another --log-dir")
-    if resume and not (own or held):
-        raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir} or its stages' folders")
+    _check_resume(resume, next(iter(own + held), None), f"{log_dir} or its stages' folders")
     teacher = cfg.algorithm.kickstart.teacher
     finals = {Path(s.log_dir) / f"model_{s.max_iterations - 1}.pt" for s in stages}
     if teacher and Path(teacher) not in finals and not Path(teacher).is_file():
@@ -236,6 +233,14 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     return _train_run(cfg, resume=bool(own))
 
 
+def _check_resume(resume: bool, held: Path | str | None, where: str) -> None:
+    """A fresh run refuses a folder `held` that holds checkpoints; a resume needs one in `where`."""
+    if not resume and held:
+        raise ConfigError(f"{held} already holds checkpoints: pass --resume to continue, or another --log-dir")
+    if resume and not held:
+        raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {where}")
+
+
 def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
     """One run without stages: cfg.variant to cfg.max_iterations per phase."""
     from legged_fault.envs.locomotion_env import FaultLocomotionEnv
@@ -247,10 +252,7 @@ def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
     log_dir, folders = Path(cfg.log_dir), phase_dirs(cfg)
     names = list(folders)
     found = {p: checkpoints(d) for p, d in folders.items()}  # as the run starts
-    if not resume and any(found.values()):
-        raise ConfigError(f"{log_dir} already holds checkpoints: pass --resume to continue, or another --log-dir")
-    if resume and not any(found.values()):
-        raise ConfigError(f"nothing to resume: no model_<iteration>.pt in {log_dir}")
+    _check_resume(resume, log_dir if any(found.values()) else None, str(log_dir))
     if resume and _iterations(found[names[-1]]) >= cfg.max_iterations:
         raise ConfigError(f"{log_dir} has trained its {cfg.max_iterations} iterations: "
                           "pass --max-iterations K to train K more")
