@@ -21,7 +21,7 @@ from legged_fault.config import ConfigError
 from legged_fault.evaluation.metrics import mean_ci95
 from legged_fault.runners.variants import check_variant
 from legged_fault.tb_logs import read_scalars
-from legged_fault.train import checkpoints, experiment_path, load_experiment, phase_dirs, run_folders, train, trained
+from legged_fault.train import checkpoints, experiment_path, iterations_left, load_experiment, run_folders, train
 
 METRICS = {
     "lin_vel_error": "Episode/lin_vel_error",  # m/s, |c_xy - v_xy| averaged over each finished episode
@@ -60,9 +60,9 @@ def run_sweep(path: str) -> Path:
     cfgs = {(v, s): load_experiment(path, {"variant": v, "seed": s, "log_dir": str(out / v / f"seed_{s}")})
             for v, s in runs}  # every config checked before the first run starts
     for i, ((variant, seed), cfg) in enumerate(cfgs.items()):
-        left = cfg.max_iterations - trained(list(phase_dirs(cfg).values())[-1])
+        left = iterations_left(cfg)
         print(f"sweep {i + 1}/{len(runs)}: {variant} seed {seed}: "
-              + ("done" if left <= 0 else f"{left} iterations"), file=sys.stderr, flush=True)
+              + ("done" if left <= 0 else f"{left} iterations left"), file=sys.stderr, flush=True)
         if left > 0:
             train(cfg, resume=any(checkpoints(d) for d in run_folders(cfg)))
     return summarize(out, spec["variants"], [s for _, s in runs[: len(spec["seeds"])]])

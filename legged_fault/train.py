@@ -139,6 +139,17 @@ def run_folders(cfg: TrainCfg) -> list[Path]:
     return list(dict.fromkeys([Path(s.log_dir) for s in stage_cfgs(cfg)] + list(phase_dirs(cfg).values())))
 
 
+def iterations_left(cfg: TrainCfg) -> int:
+    """Iterations cfg's stages and phases have still to train, by their folders' checkpoints."""
+    ends = {Path(s.log_dir): s.max_iterations for s in stage_cfgs(cfg)}  # a folder's last stage sets its end
+    left = sum(max(0, end - trained(folder)) for folder, end in ends.items())
+    folders = list(phase_dirs(cfg).values())
+    for i, folder in enumerate(folders):  # a teacher is done once its student has begun
+        if not any(checkpoints(later) for later in folders[i + 1:]):
+            left += max(0, cfg.max_iterations - trained(folder))
+    return left
+
+
 def code_version() -> str:
     root = Path(legged_fault.__file__).resolve().parent.parent
     try:
@@ -225,6 +236,8 @@ def train(cfg: TrainCfg, resume: bool = False) -> list[Path]:
     if not own and _rank()[0] == 0:  # the run's own config first, so that a run killed in a stage resumes
         Path(log_dir).mkdir(parents=True, exist_ok=True)
         _write_text(Path(log_dir) / "config.yaml", yaml.safe_dump(to_plain(cfg), sort_keys=False))
+    if _rank()[0] == 0:
+        print(f"{log_dir}: {iterations_left(cfg)} iterations to train, {len(stages)} stages first", flush=True)
     for i, stage in enumerate(stages):
         if trained(stage.log_dir) < stage.max_iterations:
             if _rank()[0] == 0:

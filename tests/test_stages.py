@@ -10,7 +10,7 @@ import yaml
 
 from legged_fault import cli
 from legged_fault.config import to_plain
-from legged_fault.train import checkpoints, load_experiment, resume_cfg, stage_cfgs
+from legged_fault.train import checkpoints, iterations_left, load_experiment, resume_cfg, stage_cfgs
 from tests.test_training import SMALL
 
 ONE_HOT_FL_CALF = [0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]
@@ -52,6 +52,7 @@ def test_a_staged_run_trains_its_stages_then_learns_from_the_last_and_resumes_wh
     assert own.task.faults.joint_weights != second.task.faults.joint_weights
     assert "kickstart_optimizer_state_dict" in torch.load(run / "model_1.pt", weights_only=False)
     out = capsys.readouterr().out
+    assert f"{run}: 5 iterations to train, 2 stages first" in out  # 3 of the teacher's, 2 of the run's
     assert "stage 1/2: " in out and "stage 2/2: " in out
 
     # killed in the second stage: a resume trains on from there, then the run itself
@@ -59,7 +60,9 @@ def test_a_staged_run_trains_its_stages_then_learns_from_the_last_and_resumes_wh
     for ckpt in checkpoints(run):
         ckpt.unlink()
     done = (teach / "model_1.pt").stat().st_mtime_ns
+    capsys.readouterr()
     assert cli.main(["train", "--log-dir", str(run), "--resume"]) == 0
+    assert f"{run}: 3 iterations to train" in capsys.readouterr().out
     assert names(teach) == ["model_0.pt", "model_1.pt", "model_2.pt"] and names(run) == ["model_0.pt", "model_1.pt"]
     assert (teach / "model_1.pt").stat().st_mtime_ns == done
     # killed in the run itself: the stages are done and not trained again
@@ -114,3 +117,29 @@ def test_cpu_kickstart_is_the_recipe_of_three_commands(tmp_path):
     assert to_plain(cfg) == to_plain(load_experiment("cpu", {
         "max_iterations": 350, "log_dir": "runs/x", "algorithm.kickstart.teacher": "runs/x/calf_teacher/model_649.pt",
         "algorithm.kickstart.joints": "FL_calf,RL_calf"}))
+
+
+@pytest.mark.parametrize("experiment, saved, left", [
+    ("cpu_kickstart", [], 650 + 350),
+    ("cpu_kickstart", ["calf_teacher/model_300.pt"], 349 + 350),  # killed in the first stage
+    ("cpu_kickstart", ["calf_teacher/model_449.pt"], 200 + 350),  # between the stages
+    ("cpu_kickstart", ["calf_teacher/model_649.pt", "model_200.pt"], 149),
+    ("cpu_kickstart", ["calf_teacher/model_649.pt", "model_349.pt"], 0),
+    ("cpu", ["model_349.pt"], 350),
+])
+def test_iterations_left_count_every_stage_and_phase(tmp_path, experiment, saved, left):
+    cfg = load_experiment(experiment, {"log_dir": str(tmp_path)})
+    for name in saved:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).touch()
+    assert iterations_left(cfg) == left
+
+
+def test_iterations_left_count_both_phases_of_kim(tmp_path):
+    cfg = load_experiment("cpu", {"variant": "kim", "max_iterations": 100, "log_dir": str(tmp_path)})
+    assert iterations_left(cfg) == 200
+    (tmp_path / "teacher").mkdir()
+    (tmp_path / "teacher" / "model_49.pt").touch()
+    assert iterations_left(cfg) == 50 + 100
+    (tmp_path / "model_9.pt").touch()  # the student has begun: the teacher is done
+    assert iterations_left(cfg) == 90
