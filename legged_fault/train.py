@@ -142,12 +142,9 @@ def run_folders(cfg: TrainCfg) -> list[Path]:
 def iterations_left(cfg: TrainCfg) -> int:
     """Iterations cfg's stages and phases have still to train, by their folders' checkpoints."""
     ends = {Path(s.log_dir): s.max_iterations for s in stage_cfgs(cfg)}  # a folder's last stage sets its end
-    left = sum(max(0, end - trained(folder)) for folder, end in ends.items())
-    folders = list(phase_dirs(cfg).values())
-    for i, folder in enumerate(folders):  # a teacher is done once its student has begun
-        if not any(checkpoints(later) for later in folders[i + 1:]):
-            left += max(0, cfg.max_iterations - trained(folder))
-    return left
+    found = [checkpoints(folder) for folder in phase_dirs(cfg).values()]
+    return (sum(max(0, end - trained(folder)) for folder, end in ends.items())
+            + sum(_phase_left(found, i, cfg.max_iterations) for i in range(len(found))))
 
 
 def code_version() -> str:
@@ -170,6 +167,12 @@ def checkpoints(folder: str | Path) -> list[Path]:
 def _iterations(found: list[Path]) -> int:
     """Iterations trained by the last of these sorted checkpoints (0 without one)."""
     return int(found[-1].stem.removeprefix("model_")) + 1 if found else 0
+
+
+def _phase_left(found: list[list[Path]], i: int, max_iterations: int) -> int:
+    """Iterations phase i has still to train, by each phase's sorted checkpoints `found`: none once
+    a later phase has begun (kim's teacher once its student has)."""
+    return 0 if any(found[i + 1:]) else max(0, max_iterations - _iterations(found[i]))
 
 
 def trained(folder: str | Path) -> int:
@@ -295,8 +298,7 @@ def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
     finals = []
     for i, (phase, folder) in enumerate(folders.items()):
         own = found[phase]
-        # a phase is done at its planned iterations, and a teacher once its student has begun
-        if own and (_iterations(own) >= cfg.max_iterations or any(found[p] for p in names[i + 1:])):
+        if own and not _phase_left(list(found.values()), i, cfg.max_iterations):
             finals.append(own[-1])
             continue
         runner = FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase, device),
