@@ -359,6 +359,32 @@ def test_hard_fault_power_gives_the_hard_share_to_the_faults_that_fall_most():
         FaultCfg(hard_fault_power=0.0)
 
 
+def test_the_shortfall_gives_the_hard_share_to_a_fault_that_walks_slowly_without_falling():
+    # 100 locked episodes per joint, none falls; the FL calf's score 0.3 of the most, the others' 0.9
+    kind = torch.zeros(1200, 12, dtype=torch.long)
+    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
+    score = torch.where(torch.arange(1200) % 12 == FL_CALF, 0.3, 0.9)
+    by_falls, _, _ = _curriculum(hard_fault_share=0.5)
+    by_shortfall, _, _ = _curriculum(hard_fault_share=0.5, hard_fault_measure="shortfall")
+    for cur in (by_falls, by_shortfall):
+        cur.record(kind, torch.zeros(1200, dtype=torch.bool), score, torch.zeros(1200, 2, dtype=torch.long))
+    torch.testing.assert_close(by_falls.draw_weights()[0], torch.full((12,), 1 / 12))  # no falls: uniform
+    slow, fast = (100 - 30 + 1) / 102, (100 - 90 + 1) / 102
+    assert by_shortfall.shortfalls()[0, FL_CALF].item() == pytest.approx(slow, rel=1e-5)  # float32 sums
+    assert by_shortfall.shortfalls()[0, 0].item() == pytest.approx(fast, rel=1e-5)
+    weights = by_shortfall.draw_weights()[0]
+    assert weights[FL_CALF].item() == pytest.approx(0.5 / 12 + 0.5 * slow / (slow + 11 * fast), rel=1e-5)
+    counts = _draw_counts(by_shortfall, 40_000, locked_probability=1.0)
+    sigma = (40_000 * weights * (1 - weights)).sqrt()
+    assert ((counts - 40_000 * weights).abs() < 4 * sigma).all()
+    by_shortfall.update()
+    again, _, _ = _curriculum(hard_fault_measure="shortfall")
+    again.load_state_dict(by_shortfall.state_dict())
+    torch.testing.assert_close(again.shortfalls(), by_shortfall.shortfalls())
+    with pytest.raises(ConfigError, match="hard_fault_measure 'score' is unknown; allowed: falls, shortfall"):
+        FaultCfg(hard_fault_measure="score")
+
+
 def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
     cur, _, _ = _curriculum()
     kind = torch.zeros(10, 12, dtype=torch.long)

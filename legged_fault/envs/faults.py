@@ -17,6 +17,7 @@ from legged_fault.envs.robot import JOINT_NAMES, joint_index
 FAULT_KINDS = ("locked", "weakened")
 HEALTHY, LOCKED, WEAKENED = 0, 1, 2
 PACINGS = ("joint", "per_kind")
+HARDNESS = ("falls", "shortfall")
 
 
 @dataclass
@@ -42,12 +43,15 @@ class FaultCfg:
     # whatever the curriculum's k_L, so limp motors are trained on from the start; those motors do
     # not judge the curriculum
     full_k_range_share: float = 0.0
-    # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent fall
-    # rate instead of being uniform, so the faults the policy still falls with come more often
+    # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent
+    # hardness instead of being uniform, so the faults the policy still fails with come more often
     hard_fault_share: float = 0.0
-    # that share draws in proportion to fall_rate ** power: 1 in proportion, larger gives most of it to
-    # the faults that fall the most
+    # that share draws in proportion to hardness ** power: 1 in proportion, larger gives most of it to
+    # the hardest faults
     hard_fault_power: float = 1.0
+    # the hardness: "falls", the fall rate; "shortfall", 1 - the mean score of the fault's episodes,
+    # which also counts a fault the policy walks slowly with rather than falls
+    hard_fault_measure: str = "falls"
     # relative weight of each joint in the faulty-joint draw, in JOINT_NAMES order (or a dict by joint
     # name, the rest 0): 0 keeps a joint healthy, e.g. a study of one leg's faults
     joint_weights: tuple[float, ...] | dict[str, float] = (1.0,) * 12
@@ -70,6 +74,9 @@ class FaultCfg:
             raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
         if self.pacing not in PACINGS:
             raise ConfigError(f"faults.pacing {self.pacing!r} is unknown; allowed: {', '.join(PACINGS)}")
+        if self.hard_fault_measure not in HARDNESS:
+            raise ConfigError(f"faults.hard_fault_measure {self.hard_fault_measure!r} is unknown; "
+                              f"allowed: {', '.join(HARDNESS)}")
         for name in ("lock_threshold", "update_interval", "hard_fault_power"):
             check_positive(f"faults.{name}", getattr(self, name))
 
@@ -143,8 +150,9 @@ class FailureCurriculum:
         self.k_low = torch.tensor(start)
         self.level = torch.zeros(2, dtype=torch.long)  # widenings so far of the q_cen and of the k_tau ranges
         self.joint_weights = torch.tensor(cfg.joint_weights)  # the configured draw, before the fall rates
-        # decayed counts of finished episodes with each (locked, weakened) x joint fault, and of their falls
-        self.episodes, self.falls = torch.zeros(2, 12), torch.zeros(2, 12)
+        # decayed counts of finished episodes with each (locked, weakened) x joint fault, of their
+        # falls, and the sum of their scores
+        self.episodes, self.falls, self.scores = torch.zeros(2, 12), torch.zeros(2, 12), torch.zeros(2, 12)
         # decayed sum and count of the scores of the faulty episodes drawn at the present level, one
         # pair per judged group: all faults together (joint pacing) or (locked, weakened)
         groups = 1 if cfg.pacing == "joint" else 2
@@ -159,6 +167,7 @@ class FailureCurriculum:
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
         self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
         self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
+        self.scores += torch.einsum("knj,n->kj", faulty, score.float()).cpu()
         has = faulty.amax(2).T.bool()  # (n, 2): a locked joint, a weakened motor
         present = drawn_level == self.level.to(drawn_level.device)
         judged = has & present
@@ -176,18 +185,23 @@ class FailureCurriculum:
         """(2, 12) fall rate per (kind, joint), with one fall in two episodes as the prior."""
         return (self.falls + 1.0) / (self.episodes + 2.0)
 
+    def shortfalls(self) -> torch.Tensor:
+        """(2, 12) 1 - mean score per (kind, joint), with a score of 0.5 in two episodes as the prior."""
+        return (self.episodes - self.scores + 1.0) / (self.episodes + 2.0)
+
     def draw_weights(self) -> torch.Tensor:
         """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault: the
-        configured joint weights, a hard_fault_share of them scaled by the fall rates (to the
+        configured joint weights, a hard_fault_share of them scaled by the hardness (to the
         hard_fault_power)."""
         base = self.joint_weights
-        hard = base * self.fall_rates() ** self.cfg.hard_fault_power
+        hardness = self.fall_rates() if self.cfg.hard_fault_measure == "falls" else self.shortfalls()
+        hard = base * hardness ** self.cfg.hard_fault_power
         share = self.cfg.hard_fault_share
         return (1.0 - share) * base / base.sum() + share * hard / hard.sum(1, keepdim=True)
 
     def update(self) -> bool:
         """Age the counts; widen each range once whose faulty episodes of the present level passed the threshold."""
-        for count in (self.episodes, self.falls, self.score_sum, self.score_count):
+        for count in (self.episodes, self.falls, self.scores, self.score_sum, self.score_count):
             count.mul_(FALL_DECAY)
         passed = (self.score_count > 0) & (self.success() > self.cfg.reward_threshold)
         if not self.cfg.curriculum or not passed.any():
@@ -205,7 +219,7 @@ class FailureCurriculum:
 
     def state_dict(self) -> dict:
         return {"q_low": self.q_low, "q_high": self.q_high, "k_low": self.k_low, "level": self.level,
-                "episodes": self.episodes, "falls": self.falls, "score_sum": self.score_sum,
+                "episodes": self.episodes, "falls": self.falls, "scores": self.scores, "score_sum": self.score_sum,
                 "score_count": self.score_count}
 
     def load_state_dict(self, state: dict) -> None:
@@ -214,6 +228,8 @@ class FailureCurriculum:
         self.level = torch.as_tensor(state["level"]).expand(2).clone()  # older checkpoints: one shared level
         if "falls" in state:  # checkpoints from before the weighted draw start it from the prior
             self.episodes, self.falls = state["episodes"].clone(), state["falls"].clone()
+            # from before the shortfall: its episodes at the prior's score
+            self.scores = state["scores"].clone() if "scores" in state else 0.5 * self.episodes
         # checkpoints from before the faulty-episode score, or of the other pacing, start it empty
         if "score_sum" in state and state["score_sum"].reshape(-1).shape == self.score_sum.shape:
             self.score_sum = state["score_sum"].reshape(-1).clone()

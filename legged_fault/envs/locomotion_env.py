@@ -380,8 +380,10 @@ class FaultLocomotionEnv(VecEnv):
         else:
             log["Curriculum/fault_success_locked"], log["Curriculum/fault_success_weakened"] = success
         log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
-        rates = cur.fall_rates()[:, cur.joint_weights > 0]  # over the joints that can fail
+        can_fail = cur.joint_weights > 0
+        rates, shortfalls = cur.fall_rates()[:, can_fail], cur.shortfalls()[:, can_fail]
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
+        log["Faults/shortfall_locked"], log["Faults/shortfall_weakened"] = shortfalls[0].mean(), shortfalls[1].mean()
         log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
         log["Episode/lin_vel_error"] = (self.episode_lin_vel_error[env_ids] / length).mean()  # per-step mean
         log["Episode/outweighed_share"] = (self.episode_outweighed[env_ids] / length).mean()
