@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +16,11 @@ def check_range(name: str, lo_hi: tuple[float, float]) -> None:
     lo, hi = lo_hi
     if lo > hi:
         raise ConfigError(f"{name}: min {lo} > max {hi}; a range is (min, max) with min <= max")
+
+
+def check_choice(name: str, value: str, allowed: Collection[str]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{name} {value!r} is unknown; allowed: {', '.join(allowed)}")
 
 
 def check_positive(name: str, value: float) -> None:

@@ -25,7 +25,7 @@ import torch.nn as nn
 import yaml
 from tensordict import TensorDict
 
-from legged_fault.config import ConfigError, to_plain
+from legged_fault.config import ConfigError, check_choice, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES
 from legged_fault.atomic_io import write_atomic
@@ -204,8 +204,7 @@ def metadata(checkpoint: str, ckpt: dict, module: DeployedPolicy, check_error: f
 
 def export_policy(checkpoint: str, fmt: str, out: str) -> dict[str, Path]:
     """Check the input, export, check the file against torch, then write it and policy.json atomically."""
-    if fmt not in FILES:
-        raise ConfigError(f"export format {fmt!r} is unknown; allowed: {', '.join(FILES)}")
+    check_choice("export format", fmt, FILES)
     folder = Path(out)
     if (folder.exists() and not folder.is_dir()) or not folder.parent.resolve().is_dir():
         raise ConfigError(f"--out {out!r} must be a folder, or a new one inside a folder that exists")

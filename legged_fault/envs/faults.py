@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from legged_fault.config import ConfigError, check_positive, named_weights
+from legged_fault.config import ConfigError, check_choice, check_positive, named_weights
 from legged_fault.envs.robot import JOINT_NAMES, joint_index
 
 FAULT_KINDS = ("locked", "weakened")
@@ -72,11 +72,8 @@ class FaultCfg:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
         if not 0.0 <= self.k_max <= 1.0:
             raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
-        if self.pacing not in PACINGS:
-            raise ConfigError(f"faults.pacing {self.pacing!r} is unknown; allowed: {', '.join(PACINGS)}")
-        if self.hard_fault_measure not in HARDNESS:
-            raise ConfigError(f"faults.hard_fault_measure {self.hard_fault_measure!r} is unknown; "
-                              f"allowed: {', '.join(HARDNESS)}")
+        check_choice("faults.pacing", self.pacing, PACINGS)
+        check_choice("faults.hard_fault_measure", self.hard_fault_measure, HARDNESS)
         for name in ("lock_threshold", "update_interval", "hard_fault_power"):
             check_positive(f"faults.{name}", getattr(self, name))
 
@@ -149,7 +146,7 @@ class FailureCurriculum:
         self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
         self.k_low = torch.tensor(start)
         self.level = torch.zeros(2, dtype=torch.long)  # widenings so far of the q_cen and of the k_tau ranges
-        self.joint_weights = torch.tensor(cfg.joint_weights)  # the configured draw, before the fall rates
+        self.joint_weights = torch.tensor(cfg.joint_weights)  # the configured draw, before the hardness
         # decayed counts of finished episodes with each (locked, weakened) x joint fault, of their
         # falls, and the sum of their scores
         self.episodes, self.falls, self.scores = torch.zeros(2, 12), torch.zeros(2, 12), torch.zeros(2, 12)
@@ -166,8 +163,9 @@ class FailureCurriculum:
         policy has been tried on."""
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
         self.episodes += faulty.sum(1).cpu()  # only the (2, 12) sums leave the device
-        self.falls += torch.einsum("knj,n->kj", faulty, fell.float()).cpu()
-        self.scores += torch.einsum("knj,n->kj", faulty, score.float()).cpu()
+        falls, scores = torch.einsum("knj,nc->ckj", faulty, torch.stack([fell.float(), score.float()], 1)).cpu()
+        self.falls += falls
+        self.scores += scores
         has = faulty.amax(2).T.bool()  # (n, 2): a locked joint, a weakened motor
         present = drawn_level == self.level.to(drawn_level.device)
         judged = has & present

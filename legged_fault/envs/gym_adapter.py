@@ -23,7 +23,7 @@ from gymnasium.spaces import Box
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from legged_fault.config import ConfigError, apply_overrides
+from legged_fault.config import ConfigError, apply_overrides, check_choice
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 
 ENV_ID = "legged_fault/Go1Fault-v0"
@@ -47,8 +47,7 @@ class FaultLocomotionVectorEnv(VectorEnv):
         self._cfg = cfg
         self.env = FaultLocomotionEnv(cfg)
         groups = list(self.env.get_observations().keys())
-        if obs_group not in groups:
-            raise ConfigError(f"observation group {obs_group!r} is unknown; allowed: {', '.join(groups)}")
+        check_choice("observation group", obs_group, groups)
         self.obs_group = obs_group
         self.num_envs = num_envs
         dim = self.env.get_observations()[obs_group].shape[1]

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from legged_fault.config import ConfigError, check_positive, check_range
+from legged_fault.config import ConfigError, check_choice, check_positive, check_range
 from legged_fault.envs.robot import RobotCfg
 
 
@@ -58,8 +58,7 @@ class ContactCfg:
     condim: int = 3
 
     def __post_init__(self) -> None:
-        if self.cone not in CONES:
-            raise ConfigError(f"contact.cone {self.cone!r} is unknown; allowed: {', '.join(CONES)}")
+        check_choice("contact.cone", self.cone, CONES)
         if self.condim not in CONDIMS:
             raise ConfigError(f"contact.condim {self.condim} is unknown; allowed: {CONDIMS}")
         check_positive("contact.impratio", self.impratio)

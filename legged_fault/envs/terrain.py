@@ -16,7 +16,7 @@ import torch
 import trimesh
 
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import ConfigError, check_out_path, check_positive, named_weights
+from legged_fault.config import ConfigError, check_choice, check_out_path, check_positive, named_weights
 from legged_fault.envs.terrain_kinds import DIRECTIONAL, KINDS, KindParams, cells, check_kind, make_tile
 
 PRESETS = ("flat", "curriculum", "fractal", "smooth", "rough", "discrete", "stairs", "fractal-levels")
@@ -44,8 +44,7 @@ class TerrainCfg:
     kinds: KindParams = field(default_factory=KindParams)
 
     def __post_init__(self) -> None:
-        if self.preset not in PRESETS:
-            raise ConfigError(f"terrain preset {self.preset!r} is unknown; allowed: {', '.join(PRESETS)}")
+        check_choice("terrain preset", self.preset, PRESETS)
         for name in ("tile_size", "horizontal_scale", "platform_size"):
             check_positive(f"terrain.{name}", getattr(self, name))
         for name in ("num_levels", "num_columns"):
