@@ -10,6 +10,7 @@ from rsl_rl.extensions import Symmetry
 from tensordict import TensorDict
 
 from legged_fault.envs.symmetry import TaskMirror
+from legged_fault.runners.storage import ShuffledStorage
 
 NEXT_OBS = "next_policy"  # o_{t+1}, laid out as o_t: EstimatorPPO's reconstruction target
 
@@ -46,11 +47,12 @@ class _LoggedGap(Symmetry):
 
 
 class MirrorPPO(PPO):
-    """rsl-rl's PPO (every variant's, and EstimatorPPO's base); with `symmetry_cfg` (data
-    augmentation only) it logs the mirror gap for free."""
+    """rsl-rl's PPO (every variant's, and EstimatorPPO's base), its minibatches gathered once per
+    update (runners/storage.py); with `symmetry_cfg` (data augmentation only) it logs the mirror
+    gap for free."""
 
     def __init__(self, actor, critic, storage, symmetry_cfg: dict | None = None, **ppo_cfg) -> None:
-        super().__init__(actor, critic, storage, symmetry_cfg=symmetry_cfg, **ppo_cfg)
+        super().__init__(actor, critic, ShuffledStorage.adopt(storage), symmetry_cfg=symmetry_cfg, **ppo_cfg)
         if symmetry_cfg:
             if symmetry_cfg.get("use_mirror_loss") or not symmetry_cfg.get("use_data_augmentation"):
                 raise ValueError("MirrorPPO supports the data augmentation alone (no mirror loss)")
