@@ -12,12 +12,12 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from legged_fault.atomic_io import write_atomic
-
 from legged_fault.config import ConfigError
 
 
 def atomic_save(obj, path: str) -> None:
     write_atomic(Path(path), lambda f: torch.save(obj, f))
+
 
 def obs_layout(obs) -> dict[str, int]:
     return {key: int(value.shape[-1]) for key, value in obs.items()}
