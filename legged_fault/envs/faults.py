@@ -253,6 +253,11 @@ class JointFaults:
         self.drawn_level = torch.zeros(n, 2, dtype=torch.long, device=dev)  # curriculum levels of each draw
 
     @property
+    def faulty(self) -> torch.Tensor:
+        """(N,) bool: the env's episode has a fault drawn, set in or still to come."""
+        return (self.kind != HEALTHY).any(1)
+
+    @property
     def vector(self) -> torch.Tensor:
         """The true fault vector f_t (N, 12): 1 on a failed joint once its fault has set in."""
         return ((self.kind != HEALTHY) & self.active[:, None]).float()

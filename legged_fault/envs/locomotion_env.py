@@ -64,6 +64,8 @@ class TaskCfg:
     standing_foot_z: float = -0.26  # m
     spawn_xy_noise: float = 0.5  # m around the tile centre, inside its 2 m platform
     max_init_level: int = 0
+    # beyond the paper: faulty episodes climb terrain levels of their own (envs/terrain_curriculum.py)
+    terrain_levels_by_fault: bool = False
     auto_reset: bool = True  # reset finished envs inside step (rsl-rl); the gymnasium adapter resets itself
     sim: SimCfg = field(default_factory=task_sim)
     terrain: TerrainCfg = field(default_factory=TerrainCfg)
@@ -100,7 +102,8 @@ class FaultLocomotionEnv(VecEnv):
         self.hip_xy = torch.tensor(
             [[0.1881 * sx, 0.12675 * sy] for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1))], device=dev
         )  # each leg's vertical line at the default pose: hip joint x, thigh joint y (DESIGN.md section 4)
-        self.curriculum = TerrainCurriculum(self.terrain, n, cfg.max_init_level, cfg.seed, dev)
+        self.curriculum = TerrainCurriculum(self.terrain, n, cfg.max_init_level, cfg.seed, dev,
+                                            cfg.terrain_levels_by_fault)
         self.commands = VelocityCommands(cfg.commands, n, dev, self._gen)
         self.faults = JointFaults(cfg.faults, self.sim, self.default_joint_pos, self.joint_ranges, self._gen)
         self.pushes = Pushes(cfg.pushes, n, dev, self._gen)
@@ -329,6 +332,7 @@ class FaultLocomotionEnv(VecEnv):
         """Start new episodes for env_ids; the caller refreshes the task state afterwards."""
         n = len(env_ids)
         log = {}
+        was_faulty = self.faults.faulty[env_ids]
         if self._steps > 0:
             log = self._episode_log(env_ids)
             walked = (self.base_pos[env_ids, :2] - self.spawn_xy[env_ids]).norm(dim=1)
@@ -339,8 +343,14 @@ class FaultLocomotionEnv(VecEnv):
             task = self.episode_sums[env_ids][:, self._task_terms].sum(1)
             score = task / (self.task_reward_max * self.max_episode_length)
             self.faults.curriculum.record(self.faults.kind[env_ids], fell, score, self.faults.drawn_level[env_ids])
-        origin = self.curriculum.origins(env_ids)
+        # the faults are drawn before the spawn is placed, so that they can pick its terrain level
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
+        self.commands.resample(env_ids)
+        self.pushes.reset(env_ids)
+        self.sim.set_push_force(self.pushes.force)
+        self.faults.sample(env_ids)
+        self.curriculum.start(env_ids, was_faulty, self.faults.faulty[env_ids])
+        origin = self.curriculum.origins(env_ids)
         qpos, qvel = self.sim.standing_state(n)
         xy = origin[:, :2] + self.cfg.spawn_xy_noise * (2 * u[:, :2] - 1)
         qpos[:, :2] = xy.double().cpu()
@@ -356,10 +366,6 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_sums[env_ids] = 0.0
         self.episode_lin_vel_error[env_ids] = 0.0
         self.episode_outweighed[env_ids] = 0.0
-        self.commands.resample(env_ids)
-        self.pushes.reset(env_ids)
-        self.sim.set_push_force(self.pushes.force)
-        self.faults.sample(env_ids)
         self.faults.update(self.episode_length_buf * self.dt, self.sim.joint_pos.to(self.device, torch.float32))
         self.last_joint_vel[env_ids] = 0.0
         return log
@@ -370,7 +376,10 @@ class FaultLocomotionEnv(VecEnv):
         # per second of a full episode, as legged_gym logs them
         means = (sums.mean(0) / self.cfg.episode_length).tolist()
         log = {f"Episode_Reward/{name}": value for name, value in zip(self.reward_names, means)}
-        log["Curriculum/terrain_level"] = self.curriculum.levels.float().mean()
+        levels = self.curriculum.levels.float()
+        log["Curriculum/terrain_level"] = levels.mean()
+        faulty = self.faults.faulty
+        log["Curriculum/terrain_level_faulty"] = levels[faulty].mean() if faulty.any() else levels.new_tensor(0.0)
         cur = self.faults.curriculum
         log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
@@ -379,7 +388,7 @@ class FaultLocomotionEnv(VecEnv):
             log["Curriculum/fault_success"] = success[0]
         else:
             log["Curriculum/fault_success_locked"], log["Curriculum/fault_success_weakened"] = success
-        log["Faults/faulty_fraction"] = (self.faults.kind != 0).any(1).float().mean()
+        log["Faults/faulty_fraction"] = faulty.float().mean()
         can_fail = cur.joint_weights > 0
         rates, shortfalls = cur.fall_rates()[:, can_fail], cur.shortfalls()[:, can_fail]
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
@@ -402,12 +411,12 @@ class FaultLocomotionEnv(VecEnv):
 
     def state_dict(self) -> dict:
         """Curricula and schedule state, for checkpoints."""
-        return {"terrain_level": self.curriculum.level.clone(), "failure": self.faults.curriculum.state_dict(),
+        return {"terrain": self.curriculum.state_dict(), "failure": self.faults.curriculum.state_dict(),
                 "steps": self._steps}
 
     def load_state_dict(self, state: dict) -> None:
-        if state["terrain_level"].shape == self.curriculum.level.shape:
-            self.curriculum.level[:] = state["terrain_level"].to(self.device)
+        # older checkpoints hold the present levels alone
+        self.curriculum.load_state_dict(state.get("terrain") or {"level": state["terrain_level"]})
         self.faults.curriculum.load_state_dict(state["failure"])
         self._steps = state["steps"]
 
