@@ -23,6 +23,11 @@ def check_choice(name: str, value: str, allowed: Collection[str]) -> None:
         raise ConfigError(f"{name} {value!r} is unknown; allowed: {', '.join(allowed)}")
 
 
+def check_share(name: str, value: float) -> None:
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{name} must be in [0, 1], got {value}")
+
+
 def check_positive(name: str, value: float) -> None:
     if not value > 0:
         raise ConfigError(f"{name} must be > 0, got {value}")

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from legged_fault.config import ConfigError, check_positive, check_range
+from legged_fault.config import ConfigError, check_positive, check_range, check_share
 
 
 @dataclass
@@ -18,11 +18,18 @@ class CommandCfg:
     resample_time: float = 10.0  # s
     # commands slower than this are set to zero (standing still is part of the task, as in legged_gym)
     min_lin_speed: float = 0.2
+    # this share of the drawn commands walks straight ahead (vx ~ U(0, lin_vel_x max), vy = yaw = 0),
+    # the command of the paper's evaluation and of most deployment; 0: every command from the box above
+    forward_share: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("lin_vel_x", "lin_vel_y", "yaw_rate"):
             check_range(f"commands.{name}", getattr(self, name))
         check_positive("commands.resample_time", self.resample_time)
+        check_share("commands.forward_share", self.forward_share)
+        if self.forward_share > 0 and not self.lin_vel_x[1] > 0:
+            raise ConfigError(f"commands.forward_share {self.forward_share} needs commands.lin_vel_x max > 0, "
+                              f"got {self.lin_vel_x}")
 
 
 def parse_command(text: str) -> tuple[float, float, float]:
@@ -62,6 +69,10 @@ class VelocityCommands:
         highs = torch.tensor([self.cfg.lin_vel_x[1], self.cfg.lin_vel_y[1], self.cfg.yaw_rate[1]], device=self.command.device)
         u = torch.rand(n, 3, device=self.command.device, generator=self._gen)
         cmd = lows + (highs - lows) * u
+        if self.cfg.forward_share > 0:  # drawn only then, so that 0 keeps the generator's sequence
+            forward = torch.rand(n, device=self.command.device, generator=self._gen) < self.cfg.forward_share
+            cmd[forward, 0] = self.cfg.lin_vel_x[1] * u[forward, 0]
+            cmd[forward, 1:] = 0.0
         slow = cmd[:, :2].norm(dim=1) < self.cfg.min_lin_speed
         cmd[slow, :2] = 0.0
         self.command[env_ids] = cmd

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from legged_fault.config import ConfigError, check_choice, check_positive, named_weights
+from legged_fault.config import ConfigError, check_choice, check_positive, check_share, named_weights
 from legged_fault.envs.robot import JOINT_NAMES, joint_index
 
 FAULT_KINDS = ("locked", "weakened")
@@ -63,15 +63,12 @@ class FaultCfg:
         if self.max_faulty_joints > can_fail:
             raise ConfigError(f"faults.max_faulty_joints {self.max_faulty_joints} is more than the {can_fail} "
                               "joints faults.joint_weights lets fail")
-        for name in ("fault_probability", "locked_probability", "hard_fault_share", "full_k_range_share"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ConfigError(f"faults.{name} must be in [0, 1], got {getattr(self, name)}")
+        for name in ("fault_probability", "locked_probability", "hard_fault_share", "full_k_range_share", "k_max"):
+            check_share(f"faults.{name}", getattr(self, name))
         if not 1 <= self.max_faulty_joints <= len(JOINT_NAMES):
             raise ConfigError(f"faults.max_faulty_joints must be in 1..{len(JOINT_NAMES)}, got {self.max_faulty_joints}")
         if not 0.0 <= self.onset[0] <= self.onset[1]:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
-        if not 0.0 <= self.k_max <= 1.0:
-            raise ConfigError(f"faults.k_max must be in [0, 1], got {self.k_max}")
         check_choice("faults.pacing", self.pacing, PACINGS)
         check_choice("faults.hard_fault_measure", self.hard_fault_measure, HARDNESS)
         for name in ("lock_threshold", "update_interval", "hard_fault_power"):
