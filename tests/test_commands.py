@@ -18,8 +18,8 @@ def straight(cmd: torch.Tensor) -> torch.Tensor:
 def test_commands_fill_the_box_by_default():
     cmd = draw(CommandCfg())
     assert not straight(cmd).any()
-    for i, (lo, hi) in enumerate([(-1, 1), (-1, 1), (-1, 1)]):
-        assert lo <= cmd[:, i].min() < lo + 0.05 and hi - 0.05 < cmd[:, i].max() <= hi
+    for i in range(3):  # vx, vy, yaw each fill [-1, 1]
+        assert -1 <= cmd[:, i].min() < -0.95 and 0.95 < cmd[:, i].max() <= 1
 
 
 def test_forward_share_walks_straight_ahead_that_share_of_the_time():

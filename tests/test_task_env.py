@@ -7,7 +7,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from legged_fault.envs.disturbances import PushCfg
-from legged_fault.envs.faults import FaultCfg
+from legged_fault.envs.faults import FaultCfg, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from legged_fault.envs.observations import ObservationCfg
 from legged_fault.envs.robot import RobotCfg
@@ -252,8 +252,6 @@ def test_rough_terrain_gives_a_height_scan_and_a_terrain_level_log():
 
 
 def test_terrain_levels_by_fault_spawn_a_faulty_episode_on_its_own_level():
-    from legged_fault.envs.faults import parse_scenario
-
     terrain = TerrainCfg(preset="rough", num_columns=1, num_levels=4, tile_size=4.0, platform_size=1.0, border=1.0)
     env = FaultLocomotionEnv(task_cfg(2, terrain=terrain, terrain_levels_by_fault=True))
     env.curriculum.level[:] = 3  # the healthy episodes' level; the faulty ones' is still 0
