@@ -12,6 +12,10 @@ algorithm:
 task:
   sim:
     num_envs: 1024
+  commands:
+    # half the commands straight ahead, vx ~ U(0, 1), the rest from the box [-1, 1]^3 (README
+    # "Commands"): the whole bar of its 700 iterations on two seeds of three, the box alone on none of four
+    forward_share: 0.5
   terrain:
     preset: curriculum
     # column shares in the order smooth, rough, discrete, stairs, fractal

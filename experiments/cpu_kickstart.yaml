@@ -14,6 +14,9 @@ stages:
     max_iterations: 650
     set:
       task.faults.joint_weights: [0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1]
+task:
+  commands:
+    forward_share: 0.0  # every command from the box, as the recipe was measured (README)
 algorithm:
   kickstart:
     teacher: "{log_dir}/calf_teacher/model_649.pt"
