@@ -67,8 +67,8 @@ class TaskCfg:
     # beyond the paper: faulty episodes climb terrain levels of their own (envs/terrain_curriculum.py)
     terrain_levels_by_fault: bool = False
     # false: an episode given a straight-ahead command (commands.forward_share) earns no terrain level
-    # (a short walk still loses one), since it walks the 4 m far more easily than a turning one: the
-    # curriculum then climbs at about the pace of the box's commands
+    # (a short walk still loses one), since it walks the 4 m far more easily than a turning one; with
+    # forward_share 0.5 that holds the curriculum well below the box's pace (experiments/cpu_runs.md)
     straight_commands_climb: bool = True
     auto_reset: bool = True  # reset finished envs inside step (rsl-rl); the gymnasium adapter resets itself
     sim: SimCfg = field(default_factory=task_sim)
