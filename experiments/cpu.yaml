@@ -14,7 +14,7 @@ task:
     num_envs: 1024
   commands:
     # half the commands straight ahead, vx ~ U(0, 1), the rest from the box [-1, 1]^3 (README
-    # "Commands"): the whole bar of its 700 iterations on two seeds of three, the box alone on none of four
+    # "Commands"): the whole bar of its 700 iterations on two seeds of four, the box alone on none of four
     forward_share: 0.5
   terrain:
     preset: curriculum
