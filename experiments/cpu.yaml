@@ -1,9 +1,9 @@
 # The CPU-sized DreamFLEX experiment: what `legged-fault train` runs with no arguments.
-# 1024 envs for 700 iterations, sized for a 2-core laptop (README: "Training on a CPU").
+# 1024 envs for 850 iterations, sized for a 2-core laptop (README: "Training on a CPU").
 # The hour goes to the ground its bar is measured on: smooth slopes, rough ground and fractal
 # noise (no stairs or discrete blocks; experiments/paper.yaml trains on all five kinds).
 variant: dreamflex
-max_iterations: 700
+max_iterations: 850
 log_dir: runs/dreamflex_cpu
 algorithm:
   # bfloat16 updates where the CPU multiplies it natively, AMX or AVX512-BF16 (1.2-1.4x faster
@@ -14,7 +14,8 @@ task:
     num_envs: 1024
   commands:
     # half the commands straight ahead, vx ~ U(0, 1), the rest from the box [-1, 1]^3 (README
-    # "Commands"): the whole bar of its 700 iterations on two seeds of four, the box alone on none of four
+    # "Commands"): the whole bar at 850 iterations on three seeds of four (at 700 on two), the box
+    # alone on none of four at 700
     forward_share: 0.5
   terrain:
     preset: curriculum
