@@ -320,6 +320,11 @@ def test_loaded_checkpoint_acts_deterministically(tmp_path):
     (["--experiment", "nosuch"], ["unknown experiment", "cpu", "paper"]),
     (["--set", "algorithm.mixed_precision=fast"], ["mixed_precision", "off, on, auto"]),
     (["--set", "task.faults.pacing=apart"], ["faults.pacing", "joint, per_kind"]),
+    (["--set", "algorithm.ppo.num_learning_epochs=0"], ["algorithm.ppo.num_learning_epochs", "> 0", "got 0"]),
+    (["--set", "algorithm.ppo.gamma=1.5"], ["algorithm.ppo.gamma", "[0, 1]"]),
+    (["--set", "algorithm.ppo.schedule=adaptiv"], ["algorithm.ppo.schedule", "adaptive, fixed"]),
+    (["--set", "algorithm.num_steps_per_env=0"], ["algorithm.num_steps_per_env", "> 0"]),
+    (["--set", "algorithm.estimator.latent_dim=0"], ["algorithm.estimator.latent_dim", "> 0"]),
 ])
 def test_train_rejects_bad_input_in_one_line(capsys, argv, words):
     assert cli.main(["train", *argv]) == 2

@@ -19,11 +19,12 @@ from dataclasses import asdict, dataclass, field
 
 import torch
 
-from legged_fault.config import ConfigError
+from legged_fault.config import ConfigError, check_choice, check_positive, check_share
 from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.mirror import symmetry_cfg
 
 MIXED_PRECISION = ("off", "on", "auto")
+SCHEDULES = ("adaptive", "fixed")
 VARIANTS = ("dreamflex", "no_fault_vector", "no_modulation", "oracle", "ftnet", "kim")
 FTNET_HISTORY = 50  # observations the FT-Net adaptor reads
 
@@ -41,7 +42,16 @@ class PPOCfg:
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
     desired_kl: float = 0.01
-    schedule: str = "adaptive"
+    schedule: str = "adaptive"  # rsl-rl's: "adaptive" (to desired_kl) or "fixed"
+
+    def __post_init__(self) -> None:
+        for name in ("clip_param", "num_mini_batches", "learning_rate", "num_learning_epochs", "value_loss_coef",
+                     "max_grad_norm", "desired_kl"):
+            check_positive(f"algorithm.ppo.{name}", getattr(self, name))
+        for name in ("gamma", "lam"):
+            check_share(f"algorithm.ppo.{name}", getattr(self, name))
+        # rsl-rl takes any other word for "fixed": a typo would train without the adaptive rate
+        check_choice("algorithm.ppo.schedule", self.schedule, SCHEDULES)
 
 
 @dataclass
@@ -55,6 +65,10 @@ class EstimatorCfg:
     # feed the policy the true v_t, f_t for the first iterations (off: the paper trains concurrently)
     bootstrap_iterations: int = 0
 
+    def __post_init__(self) -> None:
+        for name in ("latent_dim", "learning_rate"):
+            check_positive(f"algorithm.estimator.{name}", getattr(self, name))
+
 
 @dataclass
 class ModelCfg:
@@ -63,6 +77,9 @@ class ModelCfg:
     activation: str = "elu"
     init_noise_std: float = 1.0
     obs_normalization: bool = True  # rsl-rl's empirical normaliser on policy and estimator inputs
+
+    def __post_init__(self) -> None:
+        check_positive("algorithm.model.init_noise_std", self.init_noise_std)
 
 
 @dataclass
@@ -83,9 +100,9 @@ class AlgorithmCfg:
     model: ModelCfg = field(default_factory=ModelCfg)
 
     def __post_init__(self) -> None:
-        if self.mixed_precision not in MIXED_PRECISION:
-            raise ConfigError(f"algorithm.mixed_precision {self.mixed_precision!r} is unknown; "
-                              f"allowed: {', '.join(MIXED_PRECISION)}")
+        check_choice("algorithm.mixed_precision", self.mixed_precision, MIXED_PRECISION)
+        for name in ("num_steps_per_env", "save_interval"):
+            check_positive(f"algorithm.{name}", getattr(self, name))
 
 
 def use_bfloat16(setting: str, device: str) -> bool:
