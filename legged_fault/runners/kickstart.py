@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from tensordict import TensorDict
 
-from legged_fault.config import ConfigError
+from legged_fault.config import ConfigError, check_positive
 from legged_fault.envs.robot import JOINT_NAMES, joint_index
 from legged_fault.envs.symmetry import TaskMirror
 from legged_fault.runners.mirror import mirrored_obs
@@ -50,8 +50,7 @@ class KickstartCfg:
         if self.teacher and not self.joint_names:
             raise ConfigError("algorithm.kickstart.teacher needs algorithm.kickstart.joints: the faulty joints it "
                               f"teaches, of {', '.join(JOINT_NAMES)}")
-        if self.weight <= 0:
-            raise ConfigError(f"algorithm.kickstart.weight must be > 0, got {self.weight}")
+        check_positive("algorithm.kickstart.weight", self.weight)
         if self.anneal_iterations < 0:
             raise ConfigError(f"algorithm.kickstart.anneal_iterations must be >= 0 (0: no annealing), "
                               f"got {self.anneal_iterations}")
