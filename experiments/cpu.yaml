@@ -9,6 +9,11 @@ algorithm:
   # bfloat16 updates where the CPU multiplies it natively, AMX or AVX512-BF16 (1.2-1.4x faster
   # iterations, the same learning curve: README "Mixed precision"); float32 elsewhere
   mixed_precision: auto
+  model:
+    # the critic at half the actor's width (the paper sizes only the actor): the update's largest
+    # network, so 1.3x cheaper iterations, learning per iteration as the 512-256-128 critic does
+    # (README "Training on a CPU")
+    critic_hidden_dims: [256, 128, 64]
 task:
   sim:
     num_envs: 1024

@@ -18,6 +18,8 @@ task:
   commands:
     forward_share: 0.0  # every command from the box, as the recipe was measured (README)
 algorithm:
+  model:
+    critic_hidden_dims: [512, 256, 128]  # the paper-size critic, as the recipe was measured (README)
   kickstart:
     teacher: "{log_dir}/calf_teacher/model_649.pt"
     joints: FL_calf,RL_calf

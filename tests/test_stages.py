@@ -104,7 +104,8 @@ def test_cpu_kickstart_is_the_recipe_of_three_commands(tmp_path):
     folder resumed with every calf, then the kickstarted run."""
     cfg = load_experiment("cpu_kickstart", {"log_dir": "runs/x"})
     first, second = stage_cfgs(cfg)
-    teacher, box = "task.faults.joint_weights", {"task.commands.forward_share": 0.0}
+    teacher = "task.faults.joint_weights"
+    box = {"task.commands.forward_share": 0.0, "algorithm.model.critic_hidden_dims": (512, 256, 128)}
     assert to_plain(first) == to_plain(load_experiment("cpu", box | {
         "max_iterations": 450, "log_dir": "runs/x/calf_teacher", teacher: ONE_HOT_FL_CALF,
         "task.faults.locked_probability": 1.0}))
