@@ -105,8 +105,9 @@ def test_cpu_kickstart_is_the_recipe_of_three_commands(tmp_path):
     cfg = load_experiment("cpu_kickstart", {"log_dir": "runs/x"})
     first, second = stage_cfgs(cfg)
     teacher = "task.faults.joint_weights"
-    box = {"task.commands.forward_share": 0.0, "algorithm.model.critic_hidden_dims": (512, 256, 128)}
-    assert to_plain(first) == to_plain(load_experiment("cpu", box | {
+    # every command from the box and the 512-256-128 critic, as the recipe was measured
+    measured = {"task.commands.forward_share": 0.0, "algorithm.model.critic_hidden_dims": (512, 256, 128)}
+    assert to_plain(first) == to_plain(load_experiment("cpu", measured | {
         "max_iterations": 450, "log_dir": "runs/x/calf_teacher", teacher: ONE_HOT_FL_CALF,
         "task.faults.locked_probability": 1.0}))
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(to_plain(first), sort_keys=False))
@@ -115,7 +116,7 @@ def test_cpu_kickstart_is_the_recipe_of_three_commands(tmp_path):
     assert to_plain(second) == to_plain(resumed)
     cfg.algorithm.kickstart.teacher = cfg.algorithm.kickstart.teacher.replace("{log_dir}", "runs/x")
     cfg.stages = []
-    assert to_plain(cfg) == to_plain(load_experiment("cpu", box | {
+    assert to_plain(cfg) == to_plain(load_experiment("cpu", measured | {
         "max_iterations": 350, "log_dir": "runs/x", "algorithm.kickstart.teacher": "runs/x/calf_teacher/model_649.pt",
         "algorithm.kickstart.joints": "FL_calf,RL_calf"}))
 
