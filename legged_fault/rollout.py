@@ -8,6 +8,7 @@ starts from a fresh spawn with the forced scenario kept. The README lists the ar
 
 from __future__ import annotations
 
+import copy
 import sys
 import time
 from pathlib import Path
@@ -51,32 +52,46 @@ def check_out(out: str) -> Path:
     return check_out_path("--out", out, (".npz",))
 
 
-def check_policy(policy: str) -> None:
+def check_policy(policy: str) -> dict | None:
+    """The checkpoint `policy` names, read and checked (None for a scripted policy)."""
     if policy in SCRIPTED:
-        return
+        return None
     if not Path(policy).is_file():
         raise ConfigError(f"--policy {policy!r} is neither {' nor '.join(SCRIPTED)} nor a checkpoint file")
     try:  # the training side provides the loader; fail here, before simulating, if it is missing
-        from legged_fault.runners.policy_io import load_policy  # noqa: F401
+        from legged_fault.runners.policy_io import read_policy_checkpoint
     except ImportError as exc:
         raise ConfigError(f"cannot load checkpoint {policy!r}: no checkpoint loader ({exc})") from None
+    return read_policy_checkpoint(policy)
 
 
-def make_policy(policy: str, env: FaultLocomotionEnv, seed: int):
+def make_policy(policy: str, env: FaultLocomotionEnv, seed: int, ckpt: dict | None = None):
     if policy in SCRIPTED:
         return ScriptedPolicy(policy, env.num_envs, seed)
     from legged_fault.runners.policy_io import load_policy
 
-    return load_policy(policy, env)
+    return load_policy(policy, env, ckpt=ckpt)
 
 
-def build_env(cfg: TaskCfg, scenario: FaultScenario, command: tuple[float, float, float]) -> FaultLocomotionEnv:
-    """The task with every env in the forced scenario, held at one command, freshly spawned."""
+def build_env(cfg: TaskCfg, scenarios: list[FaultScenario], command: tuple[float, float, float]) -> FaultLocomotionEnv:
+    """The task in one block of cfg.sim.num_envs envs per scenario, block b forced into scenarios[b],
+    held at one command; every block starts alike (FaultLocomotionEnv.replicate), so the scenarios
+    are compared on the same spawn spots and physics, and the same seed gives the same rollout."""
+    n = cfg.sim.num_envs
+    cfg = copy.deepcopy(cfg)
+    cfg.sim.num_envs = n * len(scenarios)
     env = FaultLocomotionEnv(cfg)
-    env.force_faults(scenario)
+    for b, scenario in enumerate(scenarios):
+        env.force_faults(scenario, torch.arange(b * n, (b + 1) * n))
     env.commands.fix(command)
-    env.reset_envs(torch.arange(env.num_envs, device=env.device))
+    env.replicate(n)
     return env
+
+
+def split_blocks(arrays: dict[str, np.ndarray], blocks: int) -> list[dict[str, np.ndarray]]:
+    """run()'s arrays of a build_env env, one dict per block (`time` is shared)."""
+    n = arrays["done"].shape[1] // blocks
+    return [{k: v if v.ndim == 1 else v[:, b * n : (b + 1) * n] for k, v in arrays.items()} for b in range(blocks)]
 
 
 def record(env: FaultLocomotionEnv, obs: TensorDict) -> dict[str, torch.Tensor]:
@@ -132,14 +147,18 @@ def rollout(policy: str, faults: list[str], onset: float, command: str, seconds:
     path = check_out(out)
     check_positive("--seconds", seconds)
     check_positive("--num-envs", num_envs)
-    check_policy(policy)
+    ckpt = check_policy(policy)
     velocity = parse_command(command)
     cfg = rollout_task(seed, terrain, seconds, num_envs)
+    if ckpt is not None:
+        from legged_fault.runners.policy_io import history_frames
+
+        cfg.observations.history_length = history_frames(ckpt)
     apply_overrides(cfg, overrides or [])
     scenario = parse_scenario(faults or ["none"], onset, joint_ranges(cfg.sim.robot))
-    env = build_env(cfg, scenario, velocity)
+    env = build_env(cfg, [scenario], velocity)
     steps = max(1, int(round(seconds / env.dt)))
-    arrays = run(env, make_policy(policy, env, seed), steps)
+    arrays = run(env, make_policy(policy, env, seed, ckpt), steps)
     write_atomic(path, lambda f: np.savez(f, **arrays))
     print(f"rollout: {steps} steps x {num_envs} envs, {int(arrays['done'].sum())} resets -> {path}")
     return arrays

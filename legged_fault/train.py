@@ -281,7 +281,8 @@ def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
         env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
     if resume:  # another variant or observation layout is refused before the run folder changes
         phase, last = [(p, c[-1]) for p, c in found.items() if c][-1]
-        check_checkpoint(read_checkpoint(str(last)), str(last), cfg.variant, phase, obs_layout(env.get_observations()))
+        check_checkpoint(read_checkpoint(str(last)), str(last), cfg.variant, phase, obs_layout(env.get_observations()),
+                         resume=True)
     if cfg.algorithm.kickstart.teacher:  # so are a teacher of other observations and a variant it cannot teach
         train_cfg(cfg.variant, cfg.algorithm, names[-1], device)  # refuses a variant without an estimator
         load_teacher(cfg.algorithm.kickstart, env.get_observations(), device)

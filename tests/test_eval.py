@@ -8,13 +8,18 @@ import struct
 import numpy as np
 import pytest
 import rerun as rr
+import torch
 from torch.utils.tensorboard import SummaryWriter
 
 from legged_fault import cli
 from legged_fault.config import ConfigError
+from legged_fault.envs.faults import parse_scenario
+from legged_fault.envs.terrain import TerrainCfg
+from legged_fault.rollout import build_env, joint_ranges
 from legged_fault.evaluation.ate import DEFAULT_SCENARIOS
 from legged_fault.evaluation.transition import transition_metrics, until_fall
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
+from tests.task_helpers import task_cfg
 
 ONE_THREAD = ["--set", "sim.threads=1"]
 # the fractal preset cut down to one row of tiles: the real heightfield, a fraction of the build time
@@ -39,7 +44,9 @@ def test_ate_reports_all_25_scenarios(tmp_path, tiny_checkpoint, capsys):
     assert [s["name"] for s in report["scenarios"]] == list(DEFAULT_SCENARIOS)
     assert math.isfinite(report["mean_ate"])
     for s in report["scenarios"]:
-        assert {"name", "joint", "kind", "ate", "ate_ci95", "survival", "fault_f1", "fault_exact"} <= s.keys()
+        assert {"name", "joint", "kind", "ate", "ate_ci95", "ate_alive", "ate_alive_ci95", "survival", "fault_f1",
+                "fault_exact"} <= s.keys()
+        assert s["survival"] < 1 or s["ate_alive"] == s["ate"]
         assert s["ate"] >= 0 and math.isfinite(s["ate_ci95"]) and 0 <= s["survival"] <= 1
         assert math.isfinite(s["fault_exact"]) and math.isfinite(s["false_positive_rate"])
         if s["kind"] == "none":
@@ -50,6 +57,31 @@ def test_ate_reports_all_25_scenarios(tmp_path, tiny_checkpoint, capsys):
     assert table == capsys.readouterr().out.strip() + "\n"
     assert "locked front calf" in table and "weakened rear hip" in table
     assert sum(line.startswith("| FR_calf:") for line in table.splitlines()) == 2
+
+
+def test_scenario_blocks_start_alike_and_the_table_repeats_with_the_seed(tmp_path, tiny_checkpoint):
+    # robots of the same scenario in two blocks move identically without observation noise: the
+    # same spawn spots, headings and physics; a weakened motor's block moves otherwise
+    cfg = task_cfg(3, nominal=False, terrain=TerrainCfg(preset="fractal", num_levels=2, num_columns=3, border=1))
+    cfg.observations.noise, cfg.max_init_level = False, 1
+    specs = [["none"], ["none"], ["FR_thigh:weakened:0.0"]]
+    env = build_env(cfg, [parse_scenario(s, 0.0, joint_ranges(cfg.sim.robot)) for s in specs], (1.0, 0.0, 0.0))
+    assert env.num_envs == 9 and env.faults.vector[6:, 4].eq(1).all() and not env.faults.vector[:6].any()
+    for _ in range(10):
+        env.step(torch.full((9, 12), 0.3))
+    qpos = env.sim.qpos
+    torch.testing.assert_close(qpos[:3], qpos[3:6], rtol=0, atol=0)
+    assert len({tuple(q[:2].tolist()) for q in qpos[:3]}) == 3  # three robots, three spawn spots
+    assert not torch.allclose(qpos[:3, 7:], qpos[6:, 7:], atol=1e-3)
+    reports = []
+    for i in range(2):
+        out = tmp_path / f"ate_{i}.json"
+        argv = ["eval", "ate", "--checkpoint", str(tiny_checkpoint), "--num-envs", "3", "--seconds", "0.2",
+                "--scenario", "none", "--scenario", "RR_calf:weakened", "--json", str(out), *ONE_THREAD, *SMALL_FRACTAL]
+        assert cli.main(argv) == 0
+        reports.append(json.loads(out.read_text()))
+    assert reports[0]["scenarios"] == reports[1]["scenarios"]
+    assert reports[0]["scenarios"][0]["ate"] != reports[0]["scenarios"][1]["ate"]
 
 
 def test_ate_with_the_true_fault_vector_fed_to_the_policy(tmp_path, tiny_checkpoint, capsys):
@@ -147,7 +179,7 @@ def corrupt_checkpoint(tmp_path):
 @pytest.mark.parametrize("command, argv, words", [
     (["eval", "ate"], ["--checkpoint", "{missing}"], ["does not exist"]),
     (["eval", "ate"], ["--checkpoint", "{corrupt}"], ["cannot load checkpoint", "corrupt.pt"]),
-    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--set", "observations.history_length=6", "--num-envs", "2",
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--set", "observations.history_length=7", "--num-envs", "2",
                        "--terrain", "flat", *ONE_THREAD], ["expects observation groups", "history"]),
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--scenario", "FR_kalf:locked"], ["unknown joint", "FR_calf"]),
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--scenario", "FR_calf:frozen"], ["unknown fault kind", "weakened"]),

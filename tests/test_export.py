@@ -12,7 +12,7 @@ from legged_fault import cli
 from legged_fault.envs.robot import JOINT_NAMES
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 
-HISTORY = 5 * 45
+HISTORY = 6 * 45
 pytestmark = pytest.mark.filterwarnings("ignore:.*torch.jit.*:DeprecationWarning")  # loading the .pt here
 
 
@@ -51,6 +51,23 @@ def test_onnx_runs_in_onnxruntime_and_matches_torch(exported, tiny_checkpoint, b
         assert a.shape == b.shape and np.abs(a - b).max() < 1e-5
 
 
+def test_both_files_carry_the_trained_film(exported, tiny_checkpoint):
+    ckpt = read_policy_checkpoint(str(tiny_checkpoint))
+    assert ckpt["actor_state_dict"]["estimator.film.2.weight"].abs().sum() > 0  # trained away from zero
+    identity = layout_policy(ckpt)
+    torch.nn.init.zeros_(identity.model.estimator.film[-1].weight)
+    torch.nn.init.zeros_(identity.model.estimator.film[-1].bias)
+    history = random_histories(8)
+    without = identity.act(TensorDict({"policy": history[:, :45], "history": history}, batch_size=[8])).numpy()
+    session = onnxruntime.InferenceSession(str(exported / "policy.onnx"), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        jit = torch.jit.load(str(exported / "policy.pt"))(history)[0].numpy()
+    files = [session.run(None, {"history": history.numpy()})[0], jit]
+    for actions in files:
+        np.testing.assert_allclose(actions, torch_outputs(tiny_checkpoint, history)[0], atol=1e-5)
+        assert np.abs(actions - without).max() > 1e-4
+
+
 def test_torchscript_matches_torch(exported, tiny_checkpoint):
     model = torch.jit.load(str(exported / "policy.pt"))
     history = random_histories(8)
@@ -63,7 +80,7 @@ def test_torchscript_matches_torch(exported, tiny_checkpoint):
 def test_metadata_is_the_deployment_contract(exported, tiny_checkpoint):
     meta = json.loads((exported / "policy.json").read_text())
     assert meta["variant"] == "dreamflex" and meta["task_source"].endswith("config.yaml")
-    assert meta["input"]["shape"] == [1, HISTORY] and meta["input"]["frames"] == 5
+    assert meta["input"]["shape"] == [1, HISTORY] and meta["input"]["frames"] == 6
     assert "newest first" in meta["input"]["order"] and "first observation" in meta["input"]["start_up"]
     assert [o["name"] for o in meta["outputs"]] == ["actions", "lin_vel", "fault_prob"] and not meta["missing_outputs"]
     assert meta["joint_names"] == list(JOINT_NAMES)

@@ -107,7 +107,7 @@ def test_kickstart_rejects_bad_input_in_one_line(tmp_path, tiny_run, capsys):
         (["--variant", "oracle", "--set", f"algorithm.kickstart.teacher={teacher}",
           "--set", "algorithm.kickstart.joints=FL_calf"], "variants with an estimator"),
         (["--set", f"algorithm.kickstart.teacher={teacher}", "--set", "algorithm.kickstart.joints=FL_calf",
-          "--set", "task.observations.history_length=6"], "teacher .* expects observation groups"),
+          "--set", "task.observations.history_length=7"], "teacher .* expects observation groups"),
         (["--set", f"algorithm.kickstart.teacher={teacher}", "--set", "algorithm.kickstart.joints=FL_calf",
           "--set", "algorithm.kickstart.anneal_iterations=-5"], "anneal_iterations must be >= 0"),
         (["--set", "algorithm.kickstart.weight=0"], r"algorithm\.kickstart\.weight must be > 0, got 0"),

@@ -5,8 +5,10 @@ import math
 import pytest
 import torch
 
-from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, detection_latency, fall_step,
+from legged_fault.evaluation.ate import scenario_result
+from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, ate_alive, detection_latency, fall_step,
                                              false_positive_rate, fault_metrics, mean_ci95, survival_rate)
+from legged_fault.envs.faults import FaultScenario
 
 T, DT = 10, 0.02
 FR_CALF = 5
@@ -35,6 +37,26 @@ def test_a_fall_counts_the_command_from_the_fall_on():
     assert fall_step(done).tolist() == [T, T, 4]
     assert alive(done)[:, 2].tolist() == [True] * 4 + [False] * 6
     assert survival_rate(done) == pytest.approx(2 / 3)
+
+
+def test_ate_alive_counts_each_robot_until_its_fall():
+    command, velocity = forward(3), forward(3)
+    velocity[:, 0] = torch.tensor([0.8, 0.0, 0.0])  # robot 0 walks 0.2 m/s too slow and never falls
+    velocity[:, 1, 1] = 0.4  # robot 1 drifts at 0.4 m/s for its 3 steps up, then lies still
+    velocity[3:, 1] = 0.0
+    done = torch.zeros(T, 3, dtype=torch.bool)
+    done[3, 1] = True
+    done[0, 2] = True  # robot 2 is down from the first step: no step up to average
+    torch.testing.assert_close(ate_alive(velocity, command, done)[:2], torch.tensor([0.2, 0.4]))
+    assert ate_alive(velocity, command, done)[2].isnan()
+    # the scenario's value averages the robots up for a step or more; the ATE charges the falls
+    arrays = {"base_lin_vel": velocity.numpy(), "command": command.numpy(), "done": done.numpy()}
+    result = scenario_result("none", FaultScenario([]), arrays)
+    assert result["ate_alive"] == pytest.approx(0.3) and result["ate"] == pytest.approx((0.2 + 0.82 + 1.0) / 3)
+    # nobody up: null; nobody down: the ATE itself
+    assert scenario_result("none", FaultScenario([]), arrays | {"done": torch.ones(T, 3).numpy()})["ate_alive"] is None
+    standing = scenario_result("none", FaultScenario([]), arrays | {"done": torch.zeros(T, 3).numpy()})
+    assert standing["ate_alive"] == standing["ate"]
 
 
 def test_falling_at_once_costs_the_whole_command():

@@ -100,7 +100,8 @@ class _Estimating:
 def test_checkpoint_policy_with_estimates(tmp_path, monkeypatch):
     ckpt = tmp_path / "model.pt"
     ckpt.write_bytes(b"")
-    monkeypatch.setattr(rollout, "make_policy", lambda policy, env, seed: _Estimating(env.num_envs))
+    monkeypatch.setattr(rollout, "check_policy", lambda policy: None)  # no checkpoint to read: a stand-in policy
+    monkeypatch.setattr(rollout, "make_policy", lambda policy, env, seed, ckpt: _Estimating(env.num_envs))
     data = run_cli(tmp_path, "--policy", str(ckpt), "--fault", "FR_calf:weakened:0.1", "--seconds", "0.1")
     assert data["fault_estimate"].shape == (5, 1, 12) and data["lin_vel_estimate"].shape == (5, 1, 3)
     np.testing.assert_allclose(data["fault_estimate"], 0.5 * data["fault"])

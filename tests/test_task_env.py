@@ -14,7 +14,7 @@ from legged_fault.envs.robot import RobotCfg
 from legged_fault.envs.terrain import TerrainCfg
 from tests.task_helpers import random_actions, task_cfg, turn_over
 
-GROUPS = {"policy": 45, "history": 5 * 45, "privileged": 45 + 3 + 12 + 3 + 17 * 11, "base_lin_vel": 3, "fault": 12}
+GROUPS = {"policy": 45, "history": 6 * 45, "privileged": 45 + 3 + 12 + 3 + 17 * 11, "base_lin_vel": 3, "fault": 12}
 GRAVITY = slice(3, 6)  # projected gravity in o_t
 
 
@@ -43,20 +43,20 @@ def test_history_is_newest_first_and_filled_at_reset():
     env = FaultLocomotionEnv(task_cfg(4))
     first = env.get_observations()
     # after a reset every frame is the first observation
-    assert torch.equal(first["history"], first["policy"].repeat(1, 5))
+    assert torch.equal(first["history"], first["policy"].repeat(1, 6))
     frames = [first["policy"]]
-    for a in random_actions(6, 4):
+    for a in random_actions(7, 4):
         obs, *_ = env.step(a)
         frames.insert(0, obs["policy"])
         assert torch.equal(obs["history"][:, :45], obs["policy"])
         assert torch.equal(obs["history"][:, 45:90], frames[1])
-    assert torch.equal(obs["history"], torch.cat(frames[:5], 1))
+    assert torch.equal(obs["history"], torch.cat(frames[:6], 1))  # o_t, o_{t-1}, ..., o_{t-5}
 
 
 def test_history_length_is_configurable():
-    env = FaultLocomotionEnv(task_cfg(2, observations=ObservationCfg(history_length=6)))
+    env = FaultLocomotionEnv(task_cfg(2, observations=ObservationCfg(history_length=4)))
     obs, *_ = env.step(torch.zeros(2, 12))
-    assert obs["history"].shape == (2, 6 * 45)
+    assert obs["history"].shape == (2, 4 * 45)
 
 
 def test_policy_obs_terms_are_scaled_as_designed_and_noise_is_on_by_default():

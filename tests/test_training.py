@@ -16,6 +16,7 @@ from legged_fault.config import ConfigError, to_plain
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv
 from legged_fault.modules.femnet import FEMNet, Targets
 from legged_fault.runners.estimator_ppo import NEXT_OBS, EstimatorPPO, fault_metrics
+from legged_fault.runners.mirror import MirrorPPO
 from legged_fault.runners.policy_io import load_policy
 from legged_fault.runners.runner import FaultRunner, collect
 from legged_fault.runners.variants import VARIANTS, AlgorithmCfg, history_length, phases, train_cfg
@@ -63,8 +64,8 @@ def test_every_variant_builds_and_acts(tmp_path, variant):
 
 def test_estimator_loss_falls_on_a_fixed_batch():
     torch.manual_seed(0)
-    net = FEMNet(history_dim=5 * 45)
-    history = torch.randn(512, 5 * 45)
+    net = FEMNet(history_dim=6 * 45)
+    history = torch.randn(512, 6 * 45)
     mixing = torch.randn(8, 45) / 8**0.5  # o_{t+1} on an 8-d manifold: within the 16-d latent's reach
     targets = Targets(lin_vel=history[:, :3] * 0.5, fault=(history[:, 3:15] > 1.0).float(),
                       next_obs=history[:, :8] @ mixing)
@@ -115,9 +116,16 @@ def test_reconstruction_target_is_the_next_observation_of_the_same_env(tmp_path)
     assert not torch.allclose(nxt[:-1][ended], policy[1:][ended])
 
 
+def film(alg: EstimatorPPO) -> dict[str, torch.Tensor]:
+    return {k: v.clone() for k, v in alg.actor.estimator.film.state_dict().items()}
+
+
 @pytest.mark.parametrize("mixed", [False, True])
-def test_ppo_ratio_starts_at_one(tmp_path, mixed):
+def test_ppo_ratio_starts_at_one_with_a_trained_film(tmp_path, mixed):
     runner = make_runner(small_cfg(tmp_path, **{"algorithm.mixed_precision": "on" if mixed else "off"}))
+    rollout(runner)
+    runner.alg.update()  # FiLM leaves the identity: the rollout and the update must still agree on it
+    assert film(runner.alg)["2.weight"].abs().sum() > 0
     rollout(runner)
     st, actor = runner.alg.storage, runner.alg.actor
     obs = st.observations.flatten(0, 1)
@@ -128,6 +136,31 @@ def test_ppo_ratio_starts_at_one(tmp_path, mixed):
     tol = 2e-2 if mixed else 1e-5
     torch.testing.assert_close(log_prob, st.actions_log_prob.flatten(0, 1).squeeze(-1), atol=tol, rtol=0)
     assert mixed == (not torch.equal(log_prob, st.actions_log_prob.flatten(0, 1).squeeze(-1)))
+
+
+def test_film_learns_from_the_ppo_loss_which_stops_at_the_estimates(tmp_path):
+    runner = make_runner(small_cfg(tmp_path))
+    alg: EstimatorPPO = runner.alg
+    rollout(runner)
+    before = film(alg)
+    for p in alg.actor.parameters():
+        p.grad = None
+    for _ in range(3):  # PPO's own update, three times over the same stored batch
+        MirrorPPO.update(alg)
+    # the PPO loss's gradient on every encoder and head parameter is exactly zero (none reaches them)
+    for name, p in alg.actor.estimator.named_parameters():
+        if not name.startswith("film."):
+            assert p.grad is None or not p.grad.any(), name
+    after = film(alg)
+    assert all(not torch.equal(before[k], after[k]) for k in before)  # every FiLM tensor moved
+
+
+def test_film_starts_as_the_identity(tmp_path):
+    runner = make_runner(small_cfg(tmp_path))
+    actor, obs = runner.alg.actor, runner.env.get_observations()
+    est = actor.estimate(obs)
+    torch.testing.assert_close(actor.estimator.features(est), torch.cat([est.lin_vel, est.fault_prob, est.z_mean], 1),
+                               rtol=0, atol=0)
 
 
 def test_mixed_precision_auto_takes_bfloat16_only_where_the_cpu_multiplies_it_natively(monkeypatch):
@@ -163,18 +196,49 @@ def test_mixed_precision_runs_the_update_in_bfloat16_and_the_rollout_in_float32(
     assert any(not torch.equal(before[k], v) for k, v in alg.actor.estimator.state_dict().items())
 
 
-def test_estimator_is_trained_by_its_own_loss_only(tmp_path):
+def test_estimator_is_trained_by_its_own_loss_only_and_film_by_ppo(tmp_path):
     runner = make_runner(small_cfg(tmp_path))
     alg: EstimatorPPO = runner.alg
-    est_params = set(alg.actor.estimator.parameters())
+    film_params = set(alg.actor.estimator.film.parameters())
+    own = set(alg.actor.estimator.parameters()) - film_params
     ppo_params = {p for group in alg.optimizer.param_groups for p in group["params"]}
-    assert not est_params & ppo_params
-    assert est_params == {p for g in alg.estimator_optimizer.param_groups for p in g["params"]}
+    estimator_params = {p for g in alg.estimator_optimizer.param_groups for p in g["params"]}
+    assert film_params and film_params <= ppo_params and not film_params & estimator_params
+    assert not own & ppo_params and own == estimator_params
     before = {k: v.clone() for k, v in alg.actor.estimator.state_dict().items()}
     rollout(runner)
     losses = alg.update()
     assert {"fault_bce", "lin_vel_mse", "recon", "kl", "surrogate", "value"} <= losses.keys()
-    assert any(not torch.equal(before[k], v) for k, v in alg.actor.estimator.state_dict().items())
+    changed = {k for k, v in alg.actor.estimator.state_dict().items() if not torch.equal(before[k], v)}
+    assert {"encoder.0.weight", "fault_head.weight", "z_head.weight", "film.2.weight"} <= changed
+    # FiLM's tensors stay in the checkpoint's actor_state_dict, by name
+    assert {"estimator.film.0.weight", "estimator.film.2.bias"} <= alg.save()["actor_state_dict"].keys()
+
+
+@pytest.mark.parametrize("variant", ["no_modulation", "no_fault_vector"])
+def test_the_ablations_carry_no_film(tmp_path, variant):
+    actor = make_runner(small_cfg(tmp_path, variant)).alg.actor
+    assert actor.estimator.film is None and not actor.estimator.policy_parameters()
+    assert not any("film" in name for name in actor.state_dict())
+
+
+def logged_modulation(runner: FaultRunner) -> tuple[float, float]:
+    """Mean |gamma_1|, |gamma_2| over one rollout step, as the training log shows them."""
+    with torch.inference_mode():
+        runner.alg.act(runner.env.get_observations())
+        obs, rewards, dones, extras = runner.env.step(runner.alg.transition.actions)
+        runner.alg.process_env_step(obs, rewards, dones, extras)
+    return float(extras["log"]["Modulation/gamma1_abs"]), float(extras["log"]["Modulation/gamma2_abs"])
+
+
+def test_modulation_is_logged_and_leaves_the_identity(tmp_path):
+    runner = make_runner(small_cfg(tmp_path))
+    assert logged_modulation(runner) == (1.0, 0.0)
+    runner.alg.storage.clear()
+    rollout(runner)
+    runner.alg.update()
+    gamma_1, gamma_2 = logged_modulation(runner)
+    assert gamma_1 != 1.0 and gamma_2 > 0.0
 
 
 def test_true_inputs_replace_the_estimates_the_policy_is_fed(tmp_path):
@@ -290,7 +354,7 @@ def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path, capsys):
     assert err.count("\n") == 1 and re.search("variant 'dreamflex'.*not 'no_modulation'", err)
     # refused before the run folder changes: its config still says what its checkpoints are
     assert load_experiment(run + "/config.yaml").variant == "dreamflex" and not list(Path(run).glob("config_until_*"))
-    longer = small_cfg(tmp_path, "dreamflex", **{"task.observations.history_length": 6})
+    longer = small_cfg(tmp_path, "dreamflex", **{"task.observations.history_length": 7})
     env = FaultLocomotionEnv(longer.task)
     with pytest.raises(ConfigError, match="expects observation groups"):
         load_policy(str(tmp_path / "dreamflex" / "model_1.pt"), env)

@@ -240,7 +240,9 @@ class JointFaults:
         self.cfg, self.sim, self._gen = cfg, sim, generator
         self.default_pos = default_pos
         self.curriculum = FailureCurriculum(cfg, default_pos.cpu(), joint_ranges.cpu())
-        self.scenario: FaultScenario | None = None
+        # forced scenarios (evaluation): env i gets scenarios[forced[i]] at its resets; -1 draws as in training
+        self.scenarios: list[FaultScenario] = []
+        self.forced = torch.full((n,), -1, dtype=torch.long, device=dev)
         self.kind = torch.zeros(n, 12, dtype=torch.long, device=dev)
         self.q_cen = default_pos.expand(n, 12).clone()
         self.k_tau = torch.ones(n, 12, device=dev)
@@ -259,20 +261,33 @@ class JointFaults:
         """The true fault vector f_t (N, 12): 1 on a failed joint once its fault has set in."""
         return ((self.kind != HEALTHY) & self.active[:, None]).float()
 
-    def force(self, scenario: FaultScenario | None) -> None:
-        """Give every env this scenario at its resets (None: sample as in training)."""
-        self.scenario = scenario
+    def force(self, scenario: FaultScenario | None, env_ids: torch.Tensor | None = None) -> None:
+        """Give envs (default: all) this scenario at their resets (None: sample as in training)."""
+        if env_ids is None:
+            self.scenarios = []
+            env_ids = torch.arange(len(self.forced), device=self.forced.device)
+        if scenario is not None:
+            self.scenarios.append(scenario)
+        self.forced[env_ids] = len(self.scenarios) - 1 if scenario is not None else -1
 
     def sample(self, env_ids: torch.Tensor) -> None:
         """Draw the faults of envs that are being reset; they are healthy until update() sees their onset."""
-        n = len(env_ids)
-        if n == 0:
+        if len(env_ids) == 0:
             return
-        dev = self.kind.device
-        kind, q_cen, k_tau, hold = self._scenario_state(self.scenario or FaultScenario(), n)
+        forced = self.forced[env_ids]
+        if not (forced >= 0).any():  # training: one draw for all
+            self._start(env_ids, None)
+            return
+        for index in forced.unique().tolist():
+            self._start(env_ids[forced == index], self.scenarios[index] if index >= 0 else None)
+
+    def _start(self, env_ids: torch.Tensor, scenario: FaultScenario | None) -> None:
+        """New episodes' faults: `scenario`'s, or drawn from the curriculum's ranges (None)."""
+        n, dev = len(env_ids), self.kind.device
+        kind, q_cen, k_tau, hold = self._scenario_state(scenario or FaultScenario(), n)
         drawn = self.curriculum.level.to(dev).expand(n, 2).clone()  # the range levels they are drawn at
-        if self.scenario is not None:
-            onset = torch.full((n,), self.scenario.onset, device=dev)
+        if scenario is not None:
+            onset = torch.full((n,), scenario.onset, device=dev)
         else:
             cfg, cur = self.cfg, self.curriculum
             u = lambda *shape: torch.rand(*shape, device=dev, generator=self._gen)  # noqa: E731

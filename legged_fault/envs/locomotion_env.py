@@ -20,7 +20,7 @@ from legged_fault.config import ConfigError, check_positive
 from legged_fault.envs import observations as obs_terms
 from legged_fault.envs.commands import CommandCfg, VelocityCommands
 from legged_fault.envs.disturbances import PushCfg, Pushes
-from legged_fault.envs.faults import FaultCfg, FaultScenario, JointFaults
+from legged_fault.envs.faults import LOCKED, FaultCfg, FaultScenario, JointFaults
 from legged_fault.envs.math_utils import rotation_matrix, yaw_quat
 from legged_fault.envs.observations import History, ObservationCfg, ObservationGroup
 from legged_fault.envs.rewards import TASK_TERMS, RewardCfg
@@ -46,8 +46,15 @@ def task_sim() -> SimCfg:
 
 @dataclass
 class TerminationCfg:
-    contact_force: float = 1.0  # N on the trunk or a knee (thigh) ends the episode
+    contact_force: float = 1.0  # N on the trunk (or a knee, with knee_contact) ends the episode
     max_tilt: float = 1.0  # rad between the trunk's z axis and the vertical
+    # a knee on the ground ends the episode too; false: only the trunk or the tilt does, as in
+    # legged_gym's Go1 and A1, and rewards.terms.knee_collision can charge a knee contact instead
+    knee_contact: bool = True
+
+
+END_CAUSES = ("trunk", "knee", "tilt")  # what ended an episode early, in this order of precedence
+EPISODE_KINDS = ("healthy", "locked", "weakened")  # an episode by its faults: none, a lock, weakened motors only
 
 
 @dataclass
@@ -129,6 +136,7 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
         self.episode_lin_vel_error = zeros()  # sum over the episode's steps of |c_xy - v_xy|, m/s
         self.episode_outweighed = zeros()  # the episode's steps whose penalties outweigh the rest
+        self.end_cause = zeros(dtype=torch.long) - 1  # of the last step: an index into END_CAUSES, -1 none
         self._unstable_resets = 0
         self._steps = 0
         self._inference = False  # whether the last step ran under torch.inference_mode (see reset_envs)
@@ -239,8 +247,11 @@ class FaultLocomotionEnv(VecEnv):
         self.commands.update(self.dt)
         contact_filt = self._update_contacts()
         time_outs = self.episode_length_buf >= self.max_episode_length
-        fell = (self.body_contact_force > cfg.terminations.contact_force).any(1)
-        fell |= self.projected_gravity[:, 2] > -self._cos_max_tilt
+        touching = self.body_contact_force > cfg.terminations.contact_force  # (N, 5): trunk, then the knees
+        causes = torch.stack([touching[:, 0], touching[:, 1:].any(1) & cfg.terminations.knee_contact,
+                              self.projected_gravity[:, 2] > -self._cos_max_tilt], 1)
+        fell = causes.any(1)
+        self.end_cause = torch.where(fell, causes.long().argmax(1), -1)  # index into END_CAUSES, -1: none
         dones = time_outs | fell | unstable
         rewards = self._rewards(fell & ~time_outs)
         self.episode_lin_vel_error += (self.commands.command[:, :2] - self.base_lin_vel[:, :2]).norm(dim=1)
@@ -399,15 +410,37 @@ class FaultLocomotionEnv(VecEnv):
         rates, shortfalls = cur.fall_rates()[:, can_fail], cur.shortfalls()[:, can_fail]
         log["Faults/fall_rate_locked"], log["Faults/fall_rate_weakened"] = rates[0].mean(), rates[1].mean()
         log["Faults/shortfall_locked"], log["Faults/shortfall_weakened"] = shortfalls[0].mean(), shortfalls[1].mean()
+        # the share of each kind's ended episodes that each cause ended (a fall's cause; the rest timed out)
+        episode_kind = torch.where((self.faults.kind[env_ids] == LOCKED).any(1), 1,
+                                   torch.where(self.faults.faulty[env_ids], 2, 0))
+        cause = self.end_cause[env_ids]
+        for k, kind_name in enumerate(EPISODE_KINDS):
+            of_kind = episode_kind == k
+            if of_kind.any():
+                for c, cause_name in enumerate(END_CAUSES):
+                    log[f"Terminations/{cause_name}_{kind_name}"] = (cause[of_kind] == c).float().mean()
         log["Env/unstable_resets"] = torch.tensor(float(self._unstable_resets))
         log["Episode/lin_vel_error"] = (self.episode_lin_vel_error[env_ids] / length).mean()  # per-step mean
         log["Episode/outweighed_share"] = (self.episode_outweighed[env_ids] / length).mean()
         self._unstable_resets = 0
         return log
 
-    def force_faults(self, scenario: FaultScenario | None) -> None:
-        """Evaluation: every env gets `scenario` at its resets (None: sample as in training)."""
-        self.faults.force(scenario)
+    def replicate(self, block: int) -> None:
+        """Evaluation: reset the envs in blocks of `block`, each block's draws seeded anew from
+        cfg.seed, so that every block starts with the same physics, terrain tiles, spawn state and
+        first observation (as many envs of a task of their own would draw)."""
+        if block < 1 or self.num_envs % block:
+            raise ValueError(f"{self.num_envs} envs do not split into blocks of {block}")
+        for start in range(0, self.num_envs, block):
+            ids = torch.arange(start, start + block, device=self.device)
+            self.sim.resample_physics(ids.cpu(), seed=self.cfg.seed)
+            self.curriculum.place(ids, self.cfg.max_init_level, self.cfg.seed)
+            self._gen.manual_seed(self.cfg.seed)
+            self.reset_envs(ids)
+
+    def force_faults(self, scenario: FaultScenario | None, env_ids: torch.Tensor | None = None) -> None:
+        """Evaluation: envs (default all) get `scenario` at their resets (None: sample as in training)."""
+        self.faults.force(scenario, None if env_ids is None else env_ids.to(self.device))
 
     def inject_faults(self, scenario: FaultScenario, env_ids: torch.Tensor | None = None) -> None:
         """Set `scenario` in now on running envs (default all), mid-episode: the viewer's fault key.

@@ -192,10 +192,11 @@ class MujocoCpuSimulator(Simulator):
     def set_push_force(self, force: torch.Tensor) -> None:
         self._xfrc[:, self._trunk, :3] = _np(force)
 
-    def resample_physics(self, env_ids: torch.Tensor) -> None:
+    def resample_physics(self, env_ids: torch.Tensor, seed: int | None = None) -> None:
         ids = _ids(env_ids)
         r, n = self.cfg.randomization, len(ids)
-        draw = lambda lo_hi, *shape: self._rng.uniform(lo_hi[0], lo_hi[1], (n, *shape))  # noqa: E731
+        rng = self._rng if seed is None else np.random.default_rng(seed)
+        draw = lambda lo_hi, *shape: rng.uniform(lo_hi[0], lo_hi[1], (n, *shape))  # noqa: E731
         self._friction[ids[:, None], self._foot_geoms, 0] = draw(r.foot_friction, len(self._foot_geoms))
         self._mass[ids, self._trunk] = self._nominal_mass + draw(r.added_trunk_mass)
         self._ipos[ids, self._trunk] = self._nominal_ipos + draw(r.trunk_com_offset, 3)

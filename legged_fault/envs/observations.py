@@ -92,7 +92,9 @@ def privileged_terms() -> dict[str, ObsTerm]:
 
 @dataclass
 class ObservationCfg:
-    history_length: int = 5  # H frames o_t..o_{t-H+1} for the estimator (paper: N = 5)
+    # H frames o_t..o_{t-H+1} for the estimator: the paper's [o_t, ..., o_{t-N}] with N = 5 (the
+    # ftnet variant reads 50, runners/variants.py)
+    history_length: int = 6
     noise: bool = True
     noise_level: float = 1.0  # multiplies every term's noise
     # height scan: 17 x 11 points, 0.1 m apart, yaw-aligned around the trunk, each reading the nearest

@@ -126,6 +126,11 @@ class RewardTerm:  # mutable: `--set rewards.terms.<name>.weight=W` (or `.params
         self.params = defaults | self.params
 
 
+def knee_collision(env, threshold: float = 0.1) -> torch.Tensor:
+    """Knees on the ground (legged_gym's `collision` on the thighs and calves, force > threshold N)."""
+    return (env.body_contact_force[:, 1:] > threshold).float().sum(1)
+
+
 TASK_TERMS = ("track_lin_vel", "track_yaw_rate")
 
 
@@ -149,6 +154,8 @@ def default_terms() -> dict[str, RewardTerm]:
         "raibert": RewardTerm(raibert, -1e-5),
         "faulty_leg_joint_motion": RewardTerm(faulty_leg_joint_motion, -0.2),
         "faulty_leg_contact": RewardTerm(faulty_leg_contact, -0.1),
+        # off while a knee contact ends the episode (terminations.knee_contact); legged_gym's Go1 charges -1
+        "knee_collision": RewardTerm(knee_collision, 0.0),
     }
 
 

@@ -175,8 +175,9 @@ class Simulator(ABC):
         """(N, 3) world-frame force on the trunk's centre of mass, held until changed, N."""
 
     @abstractmethod
-    def resample_physics(self, env_ids: torch.Tensor) -> None:
-        """Draw new physical variation for envs `env_ids` from the configured ranges."""
+    def resample_physics(self, env_ids: torch.Tensor, seed: int | None = None) -> None:
+        """Draw new physical variation for envs `env_ids` from the configured ranges; with `seed`,
+        from a generator of that seed, so that equal seeds give the same draws for as many envs."""
 
     @abstractmethod
     def standing_state(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -42,6 +42,18 @@ class TerrainCurriculum:
         # by_fault: the level each env keeps for its (healthy, faulty) episodes; the present one is in use
         self.kept = self.level[:, None].repeat(1, 2) if by_fault else None
 
+    def place(self, env_ids: torch.Tensor, max_level: int, seed: int) -> None:
+        """Give envs `env_ids` the columns and levels (0..max_level, from a generator of `seed`)
+        that as many envs of a curriculum of their own would start with."""
+        check_level(max_level, self.num_levels)
+        n, num_columns = len(env_ids), self._tile_origin.shape[1]
+        env_ids = env_ids.to(self.device)
+        self.column[env_ids] = (torch.arange(n) * num_columns // n).to(self.device)
+        draw = torch.Generator().manual_seed(seed)
+        self.level[env_ids] = torch.randint(0, max_level + 1, (n,), generator=draw).to(self.device)
+        if self.kept is not None:
+            self.kept[env_ids] = self.level[env_ids, None]
+
     def _draw(self, n: int, high: int) -> torch.Tensor:
         return torch.randint(0, high, (n,), generator=self._generator).to(self.device)
 

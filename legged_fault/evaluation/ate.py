@@ -2,13 +2,15 @@
 
 By default: 100 envs on the `fractal` terrain (0.12 m everywhere), commanded 1.0 m/s forward for
 10 s, all in one scenario at a time: no fault, then a locked joint (q_cen = default angle) and a
-weakened motor (k_tau = 0) on each of the 12 joints. Pushes are off, observation noise is on. Each
-scenario runs in a fresh env built from the same seed, so every scenario starts from the same
-spawn spots (tiles of random rows and the columns in turn, spawn noise, random heading) and
-physical variation (training's randomisation).
+weakened motor (k_tau = 0) on each of the 12 joints. Pushes are off, observation noise is on. All
+scenarios run at once, in one env of one block of robots per scenario, each block's draws seeded
+anew from the seed (FaultLocomotionEnv.replicate), so every scenario starts from the same spawn
+spots (tiles of random rows and the columns in turn, spawn noise, random heading) and physical
+variation (training's randomisation), and the same seed gives the same table.
 
-Per scenario, over envs (mean and 95% interval): the ATE (metrics.absolute_tracking_error), the
-survival rate, and over the last 90% of the run (the last 9 s of 10) while the env is up: fault-vector
+Per scenario, over envs (mean and 95% interval): the ATE (metrics.absolute_tracking_error: a fallen
+robot counts |c| from its fall on), the ATE while up (metrics.ate_alive: each robot's steps before
+its fall, over the robots up for at least one step), the survival rate, and over the last 90% of the run (the last 9 s of 10) while the env is up: fault-vector
 F1, exact-match rate and false-positive rate of the estimate (variants that estimate f_t).
 """
 
@@ -27,8 +29,8 @@ from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES, LEGS
 from legged_fault.atomic_io import write_atomic
-from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, false_positive_rate, fault_metrics,
-                                             mean_ci95, survival_rate)
+from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, ate_alive, false_positive_rate,
+                                             fault_metrics, mean_ci95, survival_rate)
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 
@@ -54,6 +56,8 @@ def scenario_result(name: str, faults: FaultScenario, arrays: dict[str, np.ndarr
     result = {"name": name, "joint": JOINT_NAMES[fault.joint] if fault else None,
               "kind": fault.kind if fault else "none", "num_envs": int(done.shape[1])}
     result["ate"], result["ate_ci95"] = _summary(absolute_tracking_error(trace["base_lin_vel"], trace["command"], done))
+    # over the robots up for at least one step (null if none); equal to the ATE where none falls
+    result["ate_alive"], result["ate_alive_ci95"] = _summary(ate_alive(trace["base_lin_vel"], trace["command"], done))
     result["survival"] = survival_rate(done)
     scores: dict[str, torch.Tensor] = {}
     if "fault_estimate" in trace:
@@ -90,9 +94,10 @@ def paper_table(report: dict) -> list[str]:
 
 
 def scenario_table(results: list[dict]) -> list[str]:
-    lines = ["| scenario | ATE (m/s) | survival | fault F1 | exact match | false positives |", "|---" * 6 + "|"]
+    lines = ["| scenario | ATE (m/s) | ATE while up (m/s) | survival | fault F1 | exact match | false positives |",
+             "|---" * 7 + "|"]
     for r in results:
-        cells = [_cell(r["ate"], r["ate_ci95"]), _cell(r["survival"], digits=2)]
+        cells = [_cell(r["ate"], r["ate_ci95"]), _cell(r["ate_alive"], r["ate_alive_ci95"]), _cell(r["survival"], digits=2)]
         cells += [_cell(r[key], r[f"{key}_ci95"]) for key in FAULT_SCORES]
         lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
     return lines
@@ -128,13 +133,13 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     cfg.max_init_level = cfg.terrain.num_levels - 1
     names = list(scenarios or DEFAULT_SCENARIOS)
     parsed = [scenario([name], 0.0, cfg) for name in names]
-    results = []
-    for i, (name, faults) in enumerate(zip(names, parsed)):
-        started = time.perf_counter()
-        _, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, faults, velocity, seconds, truth)
-        results.append(scenario_result(name, faults, arrays))
-        print(f"eval ate: {i + 1}/{len(names)} {name}: ATE {_cell(results[-1]['ate'])} m/s, survival "
-              f"{results[-1]['survival']:.2f} ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+    started = time.perf_counter()
+    _, blocks = rollout_checkpoint(checkpoint, ckpt, cfg, parsed, velocity, seconds, truth)
+    results = [scenario_result(name, faults, arrays) for name, faults, arrays in zip(names, parsed, blocks)]
+    for r in results:
+        print(f"eval ate: {r['name']}: ATE {_cell(r['ate'])} m/s, survival {r['survival']:.2f}", file=sys.stderr)
+    print(f"eval ate: {len(names)} scenarios x {num_envs} robots in one env, {time.perf_counter() - started:.0f} s",
+          file=sys.stderr, flush=True)
     fault_ates = [r["ate"] for r in results if r["joint"] and r["ate"] is not None]
     report = {"checkpoint": checkpoint, "variant": ckpt["variant"], "iteration": ckpt["iter"],
               "mean_ate": statistics.fmean(fault_ates) if fault_ates else None,  # over the fault scenarios

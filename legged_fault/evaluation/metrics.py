@@ -51,6 +51,15 @@ def absolute_tracking_error(lin_vel: torch.Tensor, command: torch.Tensor, done: 
     return torch.where(alive(done), tracking_error(lin_vel, command), fallen_error).mean(dim=0)
 
 
+def ate_alive(lin_vel: torch.Tensor, command: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+    """(N,) the time mean of |v_xy - c_xy| over each env's steps before its first done; nan for an
+    env down from its first step. Beside the ATE, it tells walking badly from falling."""
+    up = alive(done)
+    error = torch.where(up, tracking_error(lin_vel, command), 0.0).sum(dim=0)
+    steps = up.sum(dim=0)
+    return torch.where(steps > 0, error / steps.clamp(min=1), torch.nan)
+
+
 def survival_rate(done: torch.Tensor) -> float:
     """Fraction of envs that never fell."""
     return float((~done.bool().any(dim=0)).float().mean())

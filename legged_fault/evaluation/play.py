@@ -193,11 +193,11 @@ def play(checkpoint: str, rerun_out: str | None = None, viewer: bool = False, nu
     cfg = eval_task(ckpt, num_envs, terrain, seconds, seed, overrides)
     forced = scenario(faults or ["none"], onset, cfg)
     if viewer:
-        env = build_env(cfg, forced, velocity)
+        env = build_env(cfg, [forced], velocity)
         inject = scenario(faults or ["FR_calf:locked"], 0.0, cfg)
         watch(env, load_policy(checkpoint, env, ckpt=ckpt), inject)
         return
-    env, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, forced, velocity, seconds)
+    env, (arrays,) = rollout_checkpoint(checkpoint, ckpt, cfg, [forced], velocity, seconds)
     data = recording(env, arrays)
     write_atomic(path, lambda f: f.write(data))
     print(f"play: {len(arrays['time'])} steps x {num_envs} envs -> {path} ({len(data) / 1e6:.1f} MB)")

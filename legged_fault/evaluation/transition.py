@@ -101,7 +101,7 @@ def evaluate_transition(checkpoint: str, out: str, json_out: str | None = None, 
     if not onset < seconds:
         raise ConfigError(f"--onset {onset} s must come before the end of the run (--seconds {seconds})")
     joint = faults.faults[0].joint
-    _, arrays = rollout_checkpoint(checkpoint, ckpt, cfg, faults, velocity, seconds)
+    _, (arrays,) = rollout_checkpoint(checkpoint, ckpt, cfg, [faults], velocity, seconds)
     arrays, fell_at = until_fall(arrays)
     result = {"checkpoint": checkpoint, "variant": ckpt["variant"], "fault": fault, "onset": onset, "seconds": seconds,
               "command": list(velocity), "fell_at": fell_at} | transition_metrics(arrays, joint, onset)

@@ -1,7 +1,8 @@
 """Policies as rsl-rl models (built as `cls(obs, obs_groups, obs_set, output_dim, **cfg)`).
 
 - `EstimatorActor`: pi(o_t, estimator features) with an estimator from femnet.py inside; the
-  estimator is trained by its own loss only (EstimatorPPO), its features reach the policy detached.
+  estimator is trained by its own loss only (EstimatorPPO) and its estimates reach the policy
+  detached, while its `policy_parameters()` (FEMNet's FiLM) learn from PPO with the policy.
 - `HistoryEncoderActor`: pi(o_t, encoder(history)), the encoder trained end to end (the student
   of the `kim` variant: an implicit joint-state estimator distilled from a privileged teacher).
 """
@@ -53,17 +54,25 @@ class EstimatorActor(_HistoryMixin, MLPModel):
         """The keys of TRUE_INPUTS this actor's estimator gives the policy."""
         return ("lin_vel", "fault") if self.estimator.estimate_fault else ("lin_vel",)
 
+    def estimator_parameters(self) -> list[torch.nn.Parameter]:
+        """The estimator's parameters that learn from its own loss (all but its policy_parameters)."""
+        policy = set(self.estimator.policy_parameters())
+        return [p for p in self.estimator.parameters() if p not in policy]
+
     def estimate(self, obs: TensorDict) -> Estimate:
         return self.estimator(self.normalized_history(obs))
 
+    def fed_truth(self, obs: TensorDict) -> dict[str, torch.Tensor]:
+        """The true values that stand in for estimates (`true_inputs`), by TRUE_INPUTS key."""
+        return {key: obs[group] for key, group in TRUE_INPUTS.items() if key in self.true_inputs}
+
     def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
         o = super().get_latent(obs, masks, hidden_state)
-        with torch.no_grad():  # the PPO loss never reaches the estimator
+        with torch.no_grad():  # the PPO loss stops at the estimates: the encoder learns from L_FEM alone
             est = self.estimate(obs)
-            truth = {key: obs[group] for key, group in TRUE_INPUTS.items() if key in self.true_inputs}
-            features = self.estimator.features(est, **truth)
         self.last_estimate = est
-        return torch.cat([o, features], dim=-1)
+        # FiLM (FEMNet's policy_parameters) runs outside no_grad: it learns from the PPO loss
+        return torch.cat([o, self.estimator.features(est, **self.fed_truth(obs))], dim=-1)
 
 
 class HistoryEncoderActor(_HistoryMixin, MLPModel):

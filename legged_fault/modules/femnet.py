@@ -3,7 +3,9 @@
 Each estimator maps the normalised history (n, H * 45) to an `Estimate` and offers
 - `features(estimate)`: what the policy is fed (always from the latent MEAN, never a sample,
   so that rsl-rl's recomputed action log-probability matches the rollout's);
-- `losses(estimate, batch)`: its supervised / VAE losses, trained by its own optimizer.
+- `losses(estimate, batch)`: its supervised / VAE losses, trained by its own optimizer;
+- `policy_parameters()`: the parameters that belong to the policy instead (FEMNet's FiLM), which
+  PPO's optimizer steps; every other parameter learns from `losses` alone.
 """
 
 from __future__ import annotations
@@ -44,6 +46,11 @@ class FEMNet(nn.Module):
 
     With estimate_fault=False it is DreamWaQ's CENet (no f_t, no modulation); with
     modulate=False f_t goes to the policy beside an unmodulated z_t.
+
+    The paper says FiLM "learns modulation parameters" without naming the loss. Here it learns
+    from PPO's loss, as a conditioning layer inside the policy: the surrogate's gradients reach the
+    FiLM MLP and stop at z_t and f_t (the encoder and its heads learn from L_FEM alone). Its last
+    layer starts at zero, so z~_t = z_t at iteration 0.
     """
 
     def __init__(self, history_dim: int, obs_dim: int = OBS_DIM, latent_dim: int = 16,
@@ -60,8 +67,10 @@ class FEMNet(nn.Module):
         self.fault_head = nn.Linear(width, NUM_JOINTS) if estimate_fault else None
         self.z_head = nn.Linear(width, 2 * latent_dim)
         self.decoder = MLP(latent_dim, obs_dim, decoder_dims, activation)
-        # gamma_1 = 1 + film[:latent]: the modulation starts as the identity
         self.film = MLP(NUM_JOINTS, 2 * latent_dim, modulation_dims, activation) if modulate else None
+        if self.film is not None:  # gamma_1 = 1 + film[:latent], gamma_2 = film[latent:]: the identity at start
+            nn.init.zeros_(self.film[-1].weight)
+            nn.init.zeros_(self.film[-1].bias)
 
     @property
     def feature_dim(self) -> int:
@@ -73,9 +82,17 @@ class FEMNet(nn.Module):
         logits = self.fault_head(h) if self.fault_head is not None else None
         return Estimate(self.lin_vel_head(h), logits, z_mean, z_logvar)
 
-    def modulated(self, z: torch.Tensor, fault_prob: torch.Tensor) -> torch.Tensor:
+    def policy_parameters(self) -> list[nn.Parameter]:
+        return [] if self.film is None else list(self.film.parameters())
+
+    def modulation(self, fault_prob: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(gamma_1, gamma_2) of f_t."""
         gamma = self.film(fault_prob)
-        return (1.0 + gamma[..., : self.latent_dim]) * z + gamma[..., self.latent_dim :]
+        return 1.0 + gamma[..., : self.latent_dim], gamma[..., self.latent_dim :]
+
+    def modulated(self, z: torch.Tensor, fault_prob: torch.Tensor) -> torch.Tensor:
+        gamma_1, gamma_2 = self.modulation(fault_prob)
+        return gamma_1 * z + gamma_2
 
     def features(self, est: Estimate, lin_vel: torch.Tensor | None = None, fault: torch.Tensor | None = None) -> torch.Tensor:
         """[v, f, z~] for the policy; true v/f may stand in for the estimates (bootstrapping, evaluation)."""
@@ -127,6 +144,9 @@ class FTNetAdaptor(nn.Module):
     @property
     def feature_dim(self) -> int:
         return 3 + NUM_JOINTS
+
+    def policy_parameters(self) -> list[nn.Parameter]:
+        return []
 
     def forward(self, history: torch.Tensor) -> Estimate:
         # history is newest first; Conv1d wants (n, channels, time) oldest first

@@ -1,7 +1,8 @@
 """PPO with the estimator loss L_FEM (paper eq. 5), on rsl-rl-lib 5.5.1's PPO.
 
-PPO's own update runs first, on features the rollout also saw (so its ratio starts at 1 for
-every minibatch); then the estimator trains on the same stored batch, with its own optimizer,
+PPO's own update runs first, on features the rollout also saw (so its ratio starts at 1 on the
+first minibatch); it steps the policy with FEMNet's FiLM, whose gradients stop at the estimates
+z_t and f_t. Then the estimator's encoder and heads train on the same stored batch, with its own optimizer,
 for the same epochs and minibatches (with their mirror images where PPO's have them, see
 runners/mirror.py). The reconstruction target o_{t+1} is stored beside o_t as the group
 `next_policy`: the env's `terminal_obs`, which is the observation that followed o_t in the same
@@ -34,11 +35,12 @@ class EstimatorPPO(MirrorPPO):
                  bootstrap_iterations: int = 0, kickstart: dict | None = None, **ppo_cfg) -> None:
         super().__init__(actor, critic, storage, **ppo_cfg)
         optimizer = resolve_optimizer(ppo_cfg.get("optimizer", "adam"))
-        estimator = set(self._raw_actor.estimator.parameters())
+        self.estimator_params = self._raw_actor.estimator_parameters()
+        estimator = set(self.estimator_params)
+        # PPO's optimizer steps the policy, FiLM included, and not the estimator: it learns from L_FEM alone
         policy_params = [p for p in self._raw_actor.parameters() if p not in estimator]
-        # PPO's optimizer must not step the estimator: it learns from L_FEM alone
         self.optimizer = optimizer(chain(policy_params, self.critic.parameters()), lr=self.learning_rate)
-        self.estimator_optimizer = optimizer(self._raw_actor.estimator.parameters(), lr=estimator_learning_rate)
+        self.estimator_optimizer = optimizer(self.estimator_params, lr=estimator_learning_rate)
         self.bootstrap_iterations = bootstrap_iterations
         self.iteration = 0
         storage.observations[NEXT_OBS] = torch.zeros_like(storage.observations["policy"])
@@ -69,6 +71,10 @@ class EstimatorPPO(MirrorPPO):
         if est.fault_logits is not None:
             for key, value in fault_metrics(est.fault_prob, observed["fault"]).items():
                 log[f"Estimator/{key}"] = value
+        if getattr(self._raw_actor.estimator, "film", None) is not None:  # how far FiLM is from the identity
+            fault = self._raw_actor.fed_truth(observed).get("fault", est.fault_prob)
+            gamma_1, gamma_2 = self._raw_actor.estimator.modulation(fault)
+            log["Modulation/gamma1_abs"], log["Modulation/gamma2_abs"] = gamma_1.abs().mean(), gamma_2.abs().mean()
         super().process_env_step(obs, rewards, dones, extras)
 
     def update(self) -> dict[str, float]:
@@ -94,8 +100,8 @@ class EstimatorPPO(MirrorPPO):
             self.estimator_optimizer.zero_grad()
             estimator.total(parts).backward()
             if self.is_multi_gpu:
-                reduce_gradients_in_buckets(estimator.parameters(), self.gpu_world_size, self.grad_reduce_bucket_mb)
-            nn.utils.clip_grad_norm_(estimator.parameters(), self.max_grad_norm)
+                reduce_gradients_in_buckets(self.estimator_params, self.gpu_world_size, self.grad_reduce_bucket_mb)
+            nn.utils.clip_grad_norm_(self.estimator_params, self.max_grad_norm)
             self.estimator_optimizer.step()
             for key, value in parts.items():
                 sums[key] = sums.get(key, 0.0) + value.item()

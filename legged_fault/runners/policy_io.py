@@ -8,6 +8,7 @@ from tensordict import TensorDict
 
 from legged_fault.config import ConfigError
 from legged_fault.modules.actors import EstimatorActor
+from legged_fault.modules.femnet import OBS_DIM
 from legged_fault.runners.runner import obs_layout, read_checkpoint
 
 
@@ -54,6 +55,11 @@ def read_policy_checkpoint(path: str, device: str = "cpu") -> dict:
     if not isinstance(ckpt, dict) or not {"variant", "train_cfg", "obs_layout"} <= ckpt.keys():
         raise ConfigError(f"checkpoint {path!r} was not written by legged-fault train")
     return ckpt
+
+
+def history_frames(ckpt: dict) -> int:
+    """How many observations the checkpoint's policy reads (its `history` group)."""
+    return max(1, ckpt["obs_layout"].get("history", OBS_DIM) // OBS_DIM)
 
 
 def layout_policy(ckpt: dict, true_inputs: tuple[str, ...] = ()) -> LoadedPolicy:

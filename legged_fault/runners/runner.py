@@ -15,6 +15,10 @@ from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError
 
 
+# 2: FEMNet's FiLM learns from PPO (zero at start), the history holds six frames; 1: neither
+CHECKPOINT_FORMAT = 2
+
+
 def atomic_save(obj, path: str) -> None:
     write_atomic(Path(path), lambda f: torch.save(obj, f))
 
@@ -32,12 +36,19 @@ def read_checkpoint(path: str, map_location: str = "cpu") -> dict:
         raise ConfigError(f"cannot load checkpoint {path!r}: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}") from None
 
 
-def check_checkpoint(ckpt: dict, path: str, variant: str, phase: str, layout: dict[str, int]) -> None:
+def check_checkpoint(ckpt: dict, path: str, variant: str, phase: str, layout: dict[str, int],
+                     resume: bool = False) -> None:
+    """Refuse a checkpoint of another variant, phase or observation layout; to resume, also one
+    of an older training format (it still loads for evaluation and export)."""
     if "variant" not in ckpt:
         raise ConfigError(f"checkpoint {path!r} was not written by legged_fault (no variant recorded)")
     if (ckpt["variant"], ckpt.get("phase", "rl")) != (variant, phase):
         raise ConfigError(f"checkpoint {path!r} is of variant {ckpt['variant']!r} ({ckpt.get('phase', 'rl')}), "
                           f"not {variant!r} ({phase}): train or load it with --variant {ckpt['variant']}")
+    if resume and ckpt.get("format", 1) != CHECKPOINT_FORMAT:
+        raise ConfigError(f"checkpoint {path!r} is of training format {ckpt.get('format', 1)}, before FiLM learnt "
+                          f"from PPO (format {CHECKPOINT_FORMAT}): it loads for eval, rollout, play and export, "
+                          "but cannot be resumed; start a new run")
     if ckpt["obs_layout"] != layout:
         raise ConfigError(f"checkpoint {path!r} expects observation groups {ckpt['obs_layout']}, "
                           f"the env gives {layout}")
@@ -83,7 +94,8 @@ class FaultRunner(OnPolicyRunner):
 
     def save(self, path: str, infos: dict | None = None) -> None:
         saved = self.alg.save()
-        saved |= {"iter": self.current_learning_iteration, "infos": infos, "variant": self.variant,
+        saved |= {"format": CHECKPOINT_FORMAT, "iter": self.current_learning_iteration, "infos": infos,
+                  "variant": self.variant,
                   "phase": self.phase, "obs_layout": obs_layout(self.env.get_observations()), "train_cfg": self.cfg,
                   "env_state": self.env.state_dict()}
         atomic_save(saved, path)
@@ -92,7 +104,7 @@ class FaultRunner(OnPolicyRunner):
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
         """Resume: every network, optimizer and curriculum; training continues at the next iteration."""
         ckpt = read_checkpoint(path, map_location or self.device)
-        check_checkpoint(ckpt, path, self.variant, self.phase, obs_layout(self.env.get_observations()))
+        check_checkpoint(ckpt, path, self.variant, self.phase, obs_layout(self.env.get_observations()), resume=True)
         self.alg.load(ckpt, load_cfg, strict)
         # checkpoints written before the env saved its step count: one rollout per finished iteration
         steps = (ckpt["iter"] + 1) * self.cfg["num_steps_per_env"]

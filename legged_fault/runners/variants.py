@@ -2,7 +2,7 @@
 
 | variant | policy input | estimator (its loss) |
 |---|---|---|
-| `dreamflex` | o_t, v_t, f_t, z~_t = FiLM(f_t) z_t | FEMNet over the history (BCE on f + MSE on v + VAE) |
+| `dreamflex` | o_t, v_t, f_t, z~_t = gamma_1(f_t) z_t + gamma_2(f_t) | FEMNet over the history (BCE on f + MSE on v + VAE); FiLM (gamma_1, gamma_2) learns from the PPO loss with the policy, its gradients stopped at z_t and f_t (the paper names no loss for it) |
 | `no_fault_vector` | o_t, v_t, z_t | CENet as in DreamWaQ (MSE on v + VAE) |
 | `no_modulation` | o_t, v_t, f_t, z_t | FEMNet without FiLM (BCE + MSE + VAE) |
 | `oracle` | o_t and the privileged state (true v_t, f_t, d_t, height scan) | none |
