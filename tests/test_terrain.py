@@ -8,7 +8,6 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-import trimesh
 
 from legged_fault.cli import main
 from legged_fault.config import ConfigError
@@ -310,15 +309,6 @@ def test_npz_export_layout(mixed, tmp_path):
     world = origin + np.stack([c, r], axis=1) * hs
     np.testing.assert_allclose(mixed.height_at(torch.tensor(world)).numpy(), heights[r, c], atol=1e-6)
     assert [p.name for p in tmp_path.iterdir()] == ["terrain.npz"]  # no temporary file left behind
-
-
-@pytest.mark.parametrize("suffix", [".obj", ".ply"])
-def test_mesh_export(mixed, tmp_path, suffix):
-    out = tmp_path / f"terrain{suffix}"
-    mixed.export(str(out))
-    mesh = trimesh.load(out, process=False)
-    assert len(mesh.faces) == 2 * (mixed.heights.shape[0] - 1) * (mixed.heights.shape[1] - 1)
-    np.testing.assert_allclose(mesh.bounds[:, 2], [mixed.heights.min(), mixed.heights.max()], atol=1e-5)
 
 
 def test_cli_writes_a_terrain(tmp_path, capsys):

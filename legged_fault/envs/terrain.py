@@ -9,6 +9,7 @@ grid, and the tile grid starts at world (0, 0). See terrain_kinds.py for the geo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import BinaryIO
 
 import mujoco
 import numpy as np
@@ -266,9 +267,28 @@ class Terrain:
         gx, gy = np.meshgrid(x, y)
         vertices = np.stack([gx.ravel(), gy.ravel(), heights.ravel()], axis=1)
         index = np.arange(heights.size).reshape(heights.shape)
-        a, b, c, d = index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]  # (r,c) (r,c+1) (r+1,c+1) (r+1,c)
-        faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-        return trimesh.Trimesh(vertices, faces, process=False)  # counter-clockwise from above: normals up
+        faces = _triangles(index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1])
+        return trimesh.Trimesh(vertices, faces, process=False)
+
+    def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """The whole surface as float32 vertices (n, 3) and int32 faces (m, 3), for export: MuJoCo's
+        triangles, except that each rectangle of flat cells (all its samples at one height) is two
+        triangles. The surface stays the same everywhere; samples inside such a rectangle are no vertex,
+        and the rectangle's neighbours meet its edges in T-junctions."""
+        if self.is_flat:
+            mesh = self.to_trimesh()
+            return mesh.vertices.astype(np.float32), mesh.faces.astype(np.int32)
+        heights = self.heights
+        faces = _merged_faces(heights)
+        used = np.zeros(heights.size, bool)
+        used[faces] = True
+        faces = (np.cumsum(used, dtype=np.int32) - 1)[faces]  # renumbered over the used samples
+        used = used.reshape(heights.shape)
+        x = (self.origin[0] + np.arange(heights.shape[1]) * self.horizontal_scale).astype(np.float32)
+        y = (self.origin[1] + np.arange(heights.shape[0]) * self.horizontal_scale).astype(np.float32)
+        vertices = np.stack([np.broadcast_to(x, heights.shape)[used], np.broadcast_to(y[:, None], heights.shape)[used],
+                             heights[used]], axis=1)
+        return vertices, faces
 
     def export(self, out: str) -> None:
         """Write the mesh (.obj, .ply) or the heights and tile metadata (.npz), atomically."""
@@ -279,8 +299,87 @@ class Terrain:
                           tile_level=self.tile_level, tile_center=self.tile_center)
             write_atomic(path, lambda f: np.savez(f, **arrays))
         else:
-            data = self.to_trimesh().export(file_type=path.suffix.lower()[1:])
-            write_atomic(path, lambda f: f.write(data.encode() if isinstance(data, str) else data))
+            vertices, faces = self.surface_mesh()
+            write = _write_obj if path.suffix.lower() == ".obj" else _write_ply
+            write_atomic(path, lambda f: write(f, vertices, faces))
+
+
+def _merged_faces(heights: np.ndarray) -> np.ndarray:
+    """surface_mesh's int32 triangles, over the samples of `heights` (row-major indices)."""
+    rows, cols = heights.shape
+    corner = heights[:-1, :-1]
+    flat = (corner == heights[:-1, 1:]) & (corner == heights[1:, :-1]) & (corner == heights[1:, 1:])
+    # Runs of flat cells along each row (neighbouring flat cells share an edge, hence their height),
+    # then runs over the same columns on consecutive rows stacked into one rectangle.
+    edges = np.diff(np.pad(flat, ((0, 0), (1, 1))).view(np.int8), axis=1)
+    run_row, run_c0 = np.nonzero(edges == 1)
+    run_c1 = np.nonzero(edges == -1)[1]  # one past the run's last cell
+    order = np.lexsort((run_row, run_c1, run_c0))
+    run_row, run_c0, run_c1 = run_row[order], run_c0[order], run_c1[order]
+    first = np.ones(len(order), bool)
+    first[1:] = (run_c0[1:] != run_c0[:-1]) | (run_c1[1:] != run_c1[:-1]) | (run_row[1:] != run_row[:-1] + 1)
+    # A rectangle's first and last sample rows (as offsets); its last run is the one before the next's first.
+    bottom, top = run_row[first] * cols, (run_row[np.roll(first, -1)] + 1) * cols
+    left, right = run_c0[first], run_c1[first]
+    cell = np.flatnonzero(~flat)
+    a = (cell + cell // (cols - 1)).astype(np.int32)  # the sample at each other cell's (r, c) corner
+    rectangles = _triangles(bottom + left, bottom + right, top + right, top + left).astype(np.int32)
+    return np.concatenate([rectangles, _triangles(a, a + 1, a + cols + 1, a + cols)])
+
+
+def _triangles(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Quads' corners (r, c) (r, c+1) (r+1, c+1) (r+1, c) -> their triangles, split along the (r, c)-(r+1, c+1)
+    diagonal as MuJoCo splits its cells; counter-clockwise from above: normals up."""
+    faces = np.empty((2, a.size, 3), a.dtype)  # filled in place: stacking copies the default grid's twice
+    faces[:, :, 0] = a.ravel()
+    faces[0, :, 1], faces[0, :, 2] = b.ravel(), c.ravel()
+    faces[1, :, 1], faces[1, :, 2] = c.ravel(), d.ravel()
+    return faces.reshape(-1, 3)
+
+
+_CHUNK = 1 << 18  # rows written at a time: bounds the writers' temporary arrays
+
+
+def _write_ply(f: BinaryIO, vertices: np.ndarray, faces: np.ndarray) -> None:
+    f.write(("ply\nformat binary_little_endian 1.0\n"
+             f"element vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
+             f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n").encode())
+    f.write(vertices.astype("<f4", copy=False))
+    record = np.dtype([("count", "u1"), ("index", "<i4", (3,))])
+    for start in range(0, len(faces), _CHUNK):
+        part = faces[start:start + _CHUNK]
+        out = np.empty(len(part), record)
+        out["count"], out["index"] = 3, part
+        f.write(out)
+
+
+def _write_obj(f: BinaryIO, vertices: np.ndarray, faces: np.ndarray) -> None:
+    for start in range(0, len(vertices), _CHUNK):
+        f.write(_lines(b"v", _decimal(vertices[start:start + _CHUNK])))
+    numbers = np.arange(1, len(vertices) + 1).astype(f"S{len(str(len(vertices)))}")  # OBJ counts from 1
+    for start in range(0, len(faces), _CHUNK):
+        f.write(_lines(b"f", numbers[faces[start:start + _CHUNK]]))
+
+
+def _decimal(values: np.ndarray) -> np.ndarray:
+    """numpy's shortest round-trip text of each value, as bytes strings. Formatting is the slow part: each
+    distinct value is formatted once (a grid has few distinct x and y)."""
+    distinct, index = np.unique(values, return_inverse=True)
+    text = distinct.astype("S")
+    return text.astype(f"S{np.char.str_len(text).max()}")[index].reshape(values.shape)  # numpy picks 32 bytes
+
+
+def _lines(keyword: bytes, fields: np.ndarray) -> np.ndarray:
+    """The bytes of lines `keyword field field ...` from an (n, m) array of numpy bytes strings."""
+    n, m = fields.shape
+    width = fields.dtype.itemsize
+    out = np.zeros((n, len(keyword) + m * (width + 1) + 1), np.uint8)
+    out[:, :len(keyword)] = np.frombuffer(keyword, np.uint8)
+    cells = out[:, len(keyword):-1].reshape(n, m, width + 1)
+    cells[..., 0] = ord(" ")
+    cells[..., 1:] = fields.view(np.uint8).reshape(n, m, width)
+    out[:, -1] = ord("\n")
+    return out[out != 0]  # numpy pads shorter strings with NULs
 
 
 def check_level(level: int, num_levels: int) -> None:
