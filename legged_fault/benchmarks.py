@@ -7,6 +7,7 @@ import os
 import statistics
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import mujoco
@@ -15,12 +16,15 @@ import torch
 from mujoco import batch as mjbatch
 from mujoco import rollout as mjrollout
 
-from legged_fault.config import ConfigError, apply_overrides
+from legged_fault.config import ConfigError, apply_overrides, check_device
 from legged_fault.envs.simulator import SimCfg, make_simulator
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 _WARM = mujoco.mjtState.mjSTATE_WARMSTART.value
 _INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION.value
+# the model fields a task draws per env (physics randomisation, gains): a raw replay takes them over
+_PER_ENV_FIELDS = ("actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "geom_friction", "body_mass",
+                   "body_ipos")
 
 
 def resolve_threads(threads: int) -> int:
@@ -115,7 +119,8 @@ def bench_sim(num_envs: int = 1024, threads: int = 0, terrain: str = "flat", tri
     targets = lambda: default + 0.25 * torch.from_numpy(rng.uniform(-1, 1, (steps, n, 12)))  # noqa: E731
     for q in targets()[:10]:  # leave the spawn transient
         sim.step(q)
-    raws = {"rollout": _RawRollout(sim.model, n, steps * dec, nthread), "batch": _RawBatch(sim.model, n, steps * dec, nthread)}
+    raws = {"rollout": _RawRollout(sim.model, n, steps * dec, nthread),
+            "batch": _RawBatch(sim.model, n, steps * dec, nthread)}
     times: dict[str, list[float]] = {"ours": [], "rollout": [], "batch": []}
     deviation = 0.0
     for trial in range(trials):
@@ -123,7 +128,7 @@ def bench_sim(num_envs: int = 1024, threads: int = 0, terrain: str = "flat", tri
         start = sim.batch.state.copy()
         unstable = np.zeros(n, dtype=bool)
 
-        def ours() -> None:
+        def ours(q_des=q_des, unstable=unstable) -> None:
             for q in q_des:
                 unstable[:] |= sim.step(q).numpy()
 
@@ -159,7 +164,8 @@ def bench_sim(num_envs: int = 1024, threads: int = 0, terrain: str = "flat", tri
     else:
         for name in ("ours", "raw_rollout", "raw_batch"):
             r = result[name]
-            print(f"{name:12s} {r['physics_steps_per_s']:>12,.0f} physics steps/s {r['policy_steps_per_s']:>10,.0f} policy steps/s")
+            print(f"{name:12s} {r['physics_steps_per_s']:>12,.0f} physics steps/s "
+                  f"{r['policy_steps_per_s']:>10,.0f} policy steps/s")
         print(f"ratio ours / fastest raw: {result['ratio']:.3f}  (vs mujoco.rollout: {result['ratio_vs_rollout']:.3f});"
               f" replay deviation {deviation:.1e}")
     return result
@@ -189,12 +195,11 @@ def bench_env(num_envs: int = 1024, threads: int = 0, terrain: str = "curriculum
     ctrl = np.empty((steps, n, 12))
     for trial in range(trials):
         batch_actions = actions()
-        raw.mirror(sim.batch, ("actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "geom_friction",
-                               "body_mass", "body_ipos"))
+        raw.mirror(sim.batch, _PER_ENV_FIELDS)
         start = sim.batch.state.copy()
 
         @torch.inference_mode()  # as the runner's rollouts call the env
-        def ours() -> None:
+        def ours(batch_actions=batch_actions) -> None:
             for t, a in enumerate(batch_actions):
                 env.step(a)
                 ctrl[t] = sim.joint_targets
@@ -221,9 +226,28 @@ def bench_env(num_envs: int = 1024, threads: int = 0, terrain: str = "curriculum
     return result
 
 
+def _timed(fn, clock: dict[str, float], key: str, sync):
+    """fn, its seconds added to clock[key]; `sync` waits for queued GPU work at both ends, so that a
+    section holds its own GPU time."""
+    def timed(*args, **kwargs):
+        sync()
+        start = time.perf_counter()
+        out = fn(*args, **kwargs)
+        sync()
+        clock[key] += time.perf_counter() - start
+        return out
+
+    return timed
+
+
 def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: int = 3, terrain: str = "curriculum",
-                as_json: bool = False, overrides: list[str] | None = None) -> dict:
-    """Seconds per training iteration, split into simulation, policy inference and update (medians)."""
+                experiment: str = "cpu", device: str = "cpu", threads: int = 0, as_json: bool = False,
+                overrides: list[str] | None = None) -> dict:
+    """Seconds per training iteration (medians) split into simulation (MuJoCo's steps), task (the rest of
+    the env step), inference (the policy and the rollout storage), update and copies (the state and the
+    joint targets between the simulator's host memory and `device`), and the collection's pace against
+    raw MuJoCo replaying its joint targets on the same envs and threads right after it (collection_ratio)."""
+    from legged_fault.envs.locomotion_env import FaultLocomotionEnv
     from legged_fault.runners.runner import FaultRunner, collect
     from legged_fault.runners.variants import history_length, phases, train_cfg
     from legged_fault.train import load_experiment
@@ -231,38 +255,76 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
     if iterations < 1:
         raise ConfigError(f"iterations must be >= 1, got {iterations}")
     pairs = dict(p.partition("=")[::2] for p in overrides or [])
-    cfg = load_experiment("cpu", pairs | {"variant": variant, "task.sim.num_envs": num_envs,
-                                          "task.terrain.preset": terrain})
+    cfg = load_experiment(experiment, pairs | {"variant": variant, "task.sim.num_envs": num_envs, "device": device,
+                                               "task.terrain.preset": terrain, "task.sim.threads": threads})
+    cfg.task.device = str(check_device(cfg.device))
     cfg.task.observations.history_length = history_length(variant, cfg.task.observations.history_length)
-    _progress(f"bench train: {variant}, {num_envs} envs, terrain {terrain!r}: building")
-    from legged_fault.envs.locomotion_env import FaultLocomotionEnv
-
+    nthread = cfg.task.sim.threads = resolve_threads(cfg.task.sim.threads)
+    _progress(f"bench train: {variant}, {num_envs} envs, {nthread} threads, {cfg.device}, "
+              f"terrain {terrain!r}: building")
     env = FaultLocomotionEnv(cfg.task)
     phase = phases(variant)[0]
     runner = FaultRunner(env, train_cfg(variant, cfg.algorithm, phase, cfg.device), None, cfg.device, variant, phase)
-    steps = cfg.algorithm.num_steps_per_env
-    rows: dict[str, list[float]] = {"simulation": [], "inference": [], "update": []}
+    sim, steps = env.sim, cfg.algorithm.num_steps_per_env
+    sync = torch.cuda.synchronize if env.device.type == "cuda" else lambda: None
+    clock: dict[str, float] = defaultdict(float)
+    replay: list[np.ndarray] = []  # each step's joint targets after the bounds, for raw MuJoCo
+    sim_step = _timed(sim.step, clock, "physics", lambda: None)
+
+    def step_and_record(targets: torch.Tensor) -> torch.Tensor:
+        unstable = sim_step(targets)
+        start = time.perf_counter()
+        replay.append(sim.joint_targets.numpy().copy())
+        clock["replay"] += time.perf_counter() - start
+        return unstable
+
+    # instance attributes shadow the methods: each call of these is timed (and synchronised)
+    sim.step = step_and_record
+    env._step_sim = _timed(env._step_sim, clock, "host_ward", sync)
+    env._sim_state = _timed(env._sim_state, clock, "device_ward", sync)
+    runner.alg.act = _timed(runner.alg.act, clock, "act", sync)
+    runner.alg.process_env_step = _timed(runner.alg.process_env_step, clock, "store", sync)
+    raw = _RawBatch(sim.model, num_envs, steps * sim.decimation, nthread)
+    rows: dict[str, list[float]] = defaultdict(list)
     for it in range(iterations + 1):  # the first iteration warms up and is not counted
-        clock: dict[str, float] = {"simulation": 0.0, "inference": 0.0}
-        collect(runner.alg, env, steps, clock)
-        elapsed, _ = _time(runner.alg.update)
+        raw.mirror(sim.batch, _PER_ENV_FIELDS)
+        start_state = sim.batch.state.copy()
+        clock.clear()
+        replay.clear()
+        collect(runner.alg, env, steps, clock)  # adds the env's seconds as clock["simulation"]
+        update, _ = _time(lambda: (runner.alg.update(), sync()))
+        control = np.ascontiguousarray(np.repeat(np.stack(replay, 1), sim.decimation, axis=1))
+        raw_s, _ = raw.run(start_state, control)
         if it:
-            rows["simulation"].append(clock["simulation"])
-            rows["inference"].append(clock["inference"])
-            rows["update"].append(elapsed)
-            _progress(f"  iteration {it}/{iterations}: simulation {clock['simulation']:.2f} s, "
-                      f"inference {clock['inference']:.2f} s, update {elapsed:.2f} s")
+            split = {"simulation": clock["physics"],
+                     "task": clock["simulation"] - clock["host_ward"] - clock["device_ward"],
+                     "inference": clock["act"] + clock["store"],
+                     "update": update,
+                     "copies": clock["host_ward"] - clock["physics"] - clock["replay"] + clock["device_ward"]}
+            for key, value in split.items():
+                rows[key].append(value)
+            rows["collection"].append(sum(split.values()) - update)
+            rows["raw_mujoco"].append(raw_s)
+            _progress(f"  iteration {it}/{iterations}: " + ", ".join(f"{k} {v:.3f} s" for k, v in split.items())
+                      + f"; raw MuJoCo {raw_s:.3f} s")
     precision = "bfloat16" if runner.alg.use_mixed_precision else "float32"
-    result = {"variant": variant, "num_envs": num_envs, "terrain": terrain, "steps_per_iteration": steps,
-              "update_precision": precision, **{f"{k}_s": statistics.median(v) for k, v in rows.items()}}
-    result["iteration_s"] = result["simulation_s"] + result["inference_s"] + result["update_s"]
+    result = {"variant": variant, "experiment": experiment, "device": str(env.device), "num_envs": num_envs,
+              "threads": nthread, "terrain": terrain, "steps_per_iteration": steps, "update_precision": precision,
+              **{f"{k}_s": statistics.median(v) for k, v in rows.items()}}
+    result["iteration_s"] = sum(result[f"{k}_s"] for k in ("simulation", "task", "inference", "update", "copies"))
     result["env_steps_per_s"] = num_envs * steps / result["iteration_s"]
+    result["collection_steps_per_s"] = num_envs * steps / result["collection_s"]
+    result["raw_steps_per_s"] = num_envs * steps / result["raw_mujoco_s"]
+    result["collection_ratio"] = result["raw_mujoco_s"] / result["collection_s"]
     if as_json:
         print(json.dumps(result))
     else:
-        print(f"{variant}, {num_envs} envs: {result['iteration_s']:.2f} s per iteration = simulation "
-              f"{result['simulation_s']:.2f} + inference {result['inference_s']:.2f} + update {result['update_s']:.2f}"
-              f" ({result['env_steps_per_s']:,.0f} env steps/s; {precision} update)")
+        print(f"{variant}, {num_envs} envs, {nthread} threads, {result['device']}: {result['iteration_s']:.2f} s per "
+              f"iteration = simulation {result['simulation_s']:.2f} + task {result['task_s']:.2f} + inference "
+              f"{result['inference_s']:.2f} + update {result['update_s']:.2f} + copies {result['copies_s']:.3f} "
+              f"({result['env_steps_per_s']:,.0f} env steps/s; {precision} update)")
+        print(f"collection {result['collection_steps_per_s']:,.0f} policy steps/s, raw MuJoCo "
+              f"{result['raw_steps_per_s']:,.0f}: collection_ratio {result['collection_ratio']:.3f}")
     return result
 
 

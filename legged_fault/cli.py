@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from legged_fault.config import ConfigError
+from legged_fault.config import ConfigError, check_device
+
+
+def _task_overrides(args: argparse.Namespace) -> list[str]:
+    """The --set pairs of a TaskCfg, with --threads as sim.threads."""
+    return args.set + ([] if args.threads is None else [f"sim.threads={args.threads}"])
 
 
 def _bench_sim(args: argparse.Namespace) -> None:
@@ -26,7 +31,8 @@ def _bench_train(args: argparse.Namespace) -> None:
     from legged_fault.benchmarks import bench_train
 
     bench_train(num_envs=args.num_envs, variant=args.variant, iterations=args.iterations, terrain=args.terrain,
-                as_json=args.json, overrides=args.set)
+                experiment=args.experiment, device=args.device, threads=args.threads, as_json=args.json,
+                overrides=args.set)
 
 
 def _sweep(args: argparse.Namespace) -> None:
@@ -53,7 +59,7 @@ def _train(args: argparse.Namespace) -> None:
     from legged_fault.train import DEFAULT_EXPERIMENT, load_experiment, resume_cfg, train
 
     flags = {"variant": args.variant, "task.sim.num_envs": args.num_envs, "task.terrain.preset": args.terrain,
-             "seed": args.seed, "log_dir": args.log_dir, "device": args.device}
+             "seed": args.seed, "log_dir": args.log_dir, "device": args.device, "task.sim.threads": args.threads}
     overrides = {k: v for k, v in flags.items() if v is not None}
     for pair in args.set:
         key, _, value = pair.partition("=")
@@ -66,6 +72,7 @@ def _train(args: argparse.Namespace) -> None:
         cfg.log_dir = f"runs/{cfg.variant}_cpu"
     if args.resume:  # the run's own settings; the experiment only names its folder
         cfg = resume_cfg(cfg.log_dir, overrides, args.max_iterations)
+    check_device(cfg.device)  # before any work
     train(cfg, resume=args.resume)
 
 
@@ -80,14 +87,14 @@ def _eval_ate(args: argparse.Namespace) -> None:
 
     evaluate_ate(args.checkpoint, num_envs=args.num_envs, terrain=args.terrain, command=args.command,
                  seconds=args.seconds, scenarios=args.scenario, seed=args.seed, json_out=args.json,
-                 markdown_out=args.markdown, overrides=args.set, true_inputs=args.true_inputs)
+                 markdown_out=args.markdown, overrides=_task_overrides(args), true_inputs=args.true_inputs)
 
 
 def _eval_transition(args: argparse.Namespace) -> None:
     from legged_fault.evaluation.transition import evaluate_transition
 
     evaluate_transition(args.checkpoint, args.out, json_out=args.json, fault=args.fault, onset=args.onset,
-                        seconds=args.seconds, command=args.command, seed=args.seed, overrides=args.set)
+                        seconds=args.seconds, command=args.command, seed=args.seed, overrides=_task_overrides(args))
 
 
 def _plot_curves(args: argparse.Namespace) -> None:
@@ -127,11 +134,15 @@ def build_parser() -> argparse.ArgumentParser:
         b.add_argument("--json", action="store_true", help="print one JSON object")
         b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=f"override a {cfg} field")
         b.set_defaults(func=func)
-    bt = bench.add_parser("train", help="seconds per training iteration: simulation, policy inference, update")
+    bt = bench.add_parser("train", help="seconds per training iteration: simulation, task, policy inference, update, "
+                                        "host-device copies; the collection against raw MuJoCo")
     bt.add_argument("--num-envs", type=int, default=1024)
     bt.add_argument("--variant", default="dreamflex")
     bt.add_argument("--iterations", type=int, default=3)
     bt.add_argument("--terrain", default="curriculum")
+    bt.add_argument("--experiment", default="cpu", help="experiments/NAME.yaml or a path (default: cpu)")
+    bt.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N: the policy, storage and task")
+    bt.add_argument("--threads", type=int, default=0, help="simulator threads (0: every core)")
     bt.add_argument("--json", action="store_true", help="print one JSON object")
     bt.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
     bt.set_defaults(func=_bench_train)
@@ -152,7 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", action="store_true",
                     help="continue the run in --log-dir with its config.yaml (flags and --set change it) "
                          "from its last checkpoint to its planned iterations")
-    tr.add_argument("--device", help="cpu, cuda or cuda:N")
+    tr.add_argument("--device", help="cpu, cuda or cuda:N: the policy, storage and task")
+    tr.add_argument("--threads", type=int, help="simulator threads (default 0: every core)")
     tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
     tr.set_defaults(func=_train)
 
@@ -163,8 +175,10 @@ def build_parser() -> argparse.ArgumentParser:
     ro = sub.add_parser("rollout", help="run a policy in a forced fault scenario, save per-step arrays (.npz)")
     ro.add_argument("--policy", required=True, help="zero, random (uniform in [-1, 1]) or a checkpoint path")
     ro.add_argument("--fault", action="append", default=[], metavar="SPEC",
-                    help="JOINT:locked[:Q_CEN|:hold], JOINT:weakened[:K_TAU] or none (default); repeat for several joints")
-    ro.add_argument("--fault-onset", type=float, default=0.0, metavar="SECONDS", help="when the faults set in (default 0)")
+                    help="JOINT:locked[:Q_CEN|:hold], JOINT:weakened[:K_TAU] or none (default); "
+                         "repeat for several joints")
+    ro.add_argument("--fault-onset", type=float, default=0.0, metavar="SECONDS",
+                    help="when the faults set in (default 0)")
     ro.add_argument("--command", default="1.0,0,0", help="vx,vy,yaw in m/s, m/s, rad/s (default 1.0,0,0)")
     ro.add_argument("--seconds", type=float, default=10.0, help="simulated time (default 10)")
     ro.add_argument("--num-envs", type=int, default=1)
@@ -192,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--scenario", action="append", metavar="SPEC",
                     help=f"{fault_help}; repeat for several (default: none and each joint locked and weakened)")
     ea.add_argument("--seed", type=int, default=0)
+    ea.add_argument("--threads", type=int, help="simulator threads (default 0: every core)")
     ea.add_argument("--json", metavar="FILE.json")
     ea.add_argument("--markdown", metavar="FILE.md")
     ea.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
@@ -207,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--seconds", type=float, default=8.0, help="simulated time (default 8)")
     et.add_argument("--command", default="0.7,0,0", help="vx,vy,yaw (default 0.7,0,0)")
     et.add_argument("--seed", type=int, default=0)
+    et.add_argument("--threads", type=int, help="simulator threads (default 0: every core)")
     et.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TaskCfg field")
     et.set_defaults(func=_eval_transition)
 

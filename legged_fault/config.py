@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import torch
 
 
 class ConfigError(ValueError):
@@ -46,6 +50,20 @@ def named_weights(key: str, value: Sequence[float] | dict[str, float], names: Se
         raise ConfigError(f"{key} {value} must be {len(names)} weights >= 0 with a positive sum, "
                           f"in the order {', '.join(names)} (or a dict by {noun} name)")
     return weights
+
+
+def check_device(device: str) -> torch.device:
+    """The torch.device named cpu, cuda or cuda:N, refused in one line where torch cannot use it."""
+    import torch  # here: the config module stays light
+
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise ConfigError(f"device {device!r} is unknown; allowed: cpu, cuda, cuda:N")
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device cuda was asked for but torch sees no CUDA device; allowed here: cpu")
+    if dev.type == "cuda" and (dev.index or 0) >= torch.cuda.device_count():
+        raise ConfigError(f"device {device} was asked for but torch sees {torch.cuda.device_count()} CUDA devices")
+    return dev
 
 
 def check_out_path(name: str, out: str, suffixes: tuple[str, ...]) -> Path:

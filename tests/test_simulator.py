@@ -29,7 +29,7 @@ def test_zero_action_stands_at_steady_height():
         heights.append(sim.base_pos[:, 2].clone())
     late = torch.stack(heights[-25:])
     # settled: the soft contacts of the pyramidal cone let the feet creep apart, the trunk
-    # sinking by under 1 mm/s (README, "Contact settings")
+    # sinking by under 1 mm/s (docs/simulator.md, "Contact settings")
     assert (late[0] - late[-1]).abs().max() < 1e-3 * 0.5
     assert late.mean().item() == pytest.approx(STANDING_HEIGHT, abs=2e-3)
     # the feet carry the robot's weight

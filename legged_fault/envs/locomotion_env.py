@@ -16,7 +16,7 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from legged_fault.config import ConfigError, check_positive
+from legged_fault.config import ConfigError, check_device, check_positive
 from legged_fault.envs import observations as obs_terms
 from legged_fault.envs.commands import CommandCfg, VelocityCommands
 from legged_fault.envs.disturbances import PushCfg, Pushes
@@ -24,7 +24,7 @@ from legged_fault.envs.faults import LOCKED, FaultCfg, FaultScenario, JointFault
 from legged_fault.envs.math_utils import rotation_matrix, yaw_quat
 from legged_fault.envs.observations import History, ObservationCfg, ObservationGroup
 from legged_fault.envs.rewards import TASK_TERMS, RewardCfg
-from legged_fault.envs.simulator import PhysicsRandomizationCfg, SimCfg, make_simulator
+from legged_fault.envs.simulator import PhysicsRandomizationCfg, SimCfg, make_simulator, unpack_state
 from legged_fault.envs.symmetry import ColumnMirror, TaskMirror, joints, legs, vector
 from legged_fault.envs.terrain import Terrain, TerrainCfg
 from legged_fault.envs.terrain_curriculum import TerrainCurriculum
@@ -33,7 +33,7 @@ FOOT_RADIUS = 0.023  # m, the Go1's foot sphere
 
 
 def training_randomization() -> PhysicsRandomizationCfg:
-    """Domain randomisation commonly used for the Go1 (DESIGN.md section 5)."""
+    """Domain randomisation commonly used for the Go1 (docs/task.md)."""
     return PhysicsRandomizationCfg(
         foot_friction=(0.2, 1.25), added_trunk_mass=(-1.0, 2.0), trunk_com_offset=(-0.02, 0.02),
         motor_strength=(0.9, 1.1), kp_factor=(0.9, 1.1), kd_factor=(0.9, 1.1),
@@ -75,7 +75,7 @@ class TaskCfg:
     terrain_levels_by_fault: bool = False
     # false: an episode given a straight-ahead command (commands.forward_share) earns no terrain level
     # (a short walk still loses one), since it walks the 4 m far more easily than a turning one; with
-    # forward_share 0.5 that holds the curriculum well below the box's pace (experiments/cpu_runs.md)
+    # forward_share 0.5 that holds the curriculum well below the box's pace (docs/lab_notebook/cpu_runs.md)
     straight_commands_climb: bool = True
     auto_reset: bool = True  # reset finished envs inside step (rsl-rl); the gymnasium adapter resets itself
     sim: SimCfg = field(default_factory=task_sim)
@@ -97,12 +97,10 @@ class TaskCfg:
 class FaultLocomotionEnv(VecEnv):
     def __init__(self, cfg: TaskCfg):
         self.cfg = cfg
-        self.device = torch.device(cfg.device)
-        if self.device.type == "cuda" and not torch.cuda.is_available():
-            raise ConfigError("device cuda was asked for but torch sees no CUDA device; allowed here: cpu")
+        self.device = check_device(cfg.device)
         cfg.sim.seed = cfg.seed
         self.terrain = Terrain(cfg.terrain)
-        self.sim = make_simulator(cfg.sim, self.terrain)
+        self.sim = make_simulator(cfg.sim, self.terrain, pin_memory=self.device.type == "cuda")
         self.num_envs, self.num_actions = self.sim.num_envs, 12
         self.dt = self.sim.dt
         self.max_episode_length = int(round(cfg.episode_length / self.dt))
@@ -112,7 +110,7 @@ class FaultLocomotionEnv(VecEnv):
         self.joint_ranges = torch.as_tensor(self.sim.model.jnt_range[1:], dtype=torch.float32, device=dev)
         self.hip_xy = torch.tensor(
             [[0.1881 * sx, 0.12675 * sy] for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1))], device=dev
-        )  # each leg's vertical line at the default pose: hip joint x, thigh joint y (DESIGN.md section 4)
+        )  # each leg's vertical line at the default pose: hip joint x, thigh joint y (docs/go1.md)
         self.curriculum = TerrainCurriculum(self.terrain, n, cfg.max_init_level, cfg.seed, dev,
                                             cfg.terrain_levels_by_fault)
         self.commands = VelocityCommands(cfg.commands, n, dev, self._gen)
@@ -151,13 +149,22 @@ class FaultLocomotionEnv(VecEnv):
         self._obs = self._groups(self._obs)
 
     # --- the task state, recomputed after every physics step ---
-    def _kinematics(self, rows) -> dict[str, torch.Tensor]:
-        """The trunk, joint and foot state of all envs (rows = slice(None)) or some rows, with the terrain
-        height at the scan points (nearest grid samples), under the feet and under the trunk (exact)."""
-        sim, dev = self.sim, self.device
-        qpos = sim.qpos[rows].to(dev, torch.float32)
-        qvel = sim.qvel[rows].to(dev, torch.float32)
-        foot_pos = sim.foot_pos[rows].to(dev, torch.float32)
+    def _sim_state(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The simulator's state (STATE_LAYOUT) of all envs or some rows on the task's device: its packed
+        buffer crosses in one copy, a fresh tensor (the buffer is rewritten by the next call)."""
+        packed = self.sim.state().to(self.device, copy=True)
+        return unpack_state(packed if rows is None else packed[rows])
+
+    def _step_sim(self, joint_targets: torch.Tensor) -> None:
+        """One policy step of the simulator: the targets and the push forces cross host-ward in one copy."""
+        host = torch.cat([joint_targets, self.pushes.force], 1).cpu()
+        self.sim.set_push_force(host[:, 12:])
+        self.sim.step(host[:, :12])
+
+    def _kinematics(self, state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The trunk, joint and foot state of the envs in `state` (_sim_state), with the terrain height at
+        the scan points (nearest grid samples), under the feet and under the trunk (exact)."""
+        qpos, qvel, foot_pos = state["qpos"], state["qvel"], state["foot_pos"]
         base_pos = qpos[:, :3]
         rot = rotation_matrix(qpos[:, 3:7])
         # world -> body frame for the trunk velocity and the feet at once: v_body = R^T v, as rows v @ R
@@ -198,23 +205,23 @@ class FaultLocomotionEnv(VecEnv):
         extra_x[2, 4], extra_y[3, 4] = 1.0, 1.0
         return m
 
-    def _refresh(self) -> None:
-        """Recompute the task state from the simulator after a step."""
-        sim, dev = self.sim, self.device
-        for name, value in self._kinematics(slice(None)).items():
+    def _refresh(self) -> torch.Tensor:
+        """Recompute the task state from the simulator after a step; returns the (N,) bool mask of the
+        envs that went unstable in it."""
+        state = self._sim_state()
+        for name, value in self._kinematics(state).items():
             setattr(self, name, value)
-        self.joint_torque = sim.joint_torque.to(dev, torch.float32)
-        self.joint_targets = sim.joint_targets.to(dev, torch.float32)  # q_des after a locked joint's clip
-        self.foot_vel = sim.foot_vel.to(dev, torch.float32)
-        self.foot_force = sim.foot_force.to(dev, torch.float32)
-        self.body_contact_force = sim.body_contact_force.to(dev, torch.float32)
+        # joint_targets: q_des after a locked joint's clip
+        for name in ("joint_torque", "joint_targets", "foot_vel", "foot_force", "body_contact_force"):
+            setattr(self, name, state[name])
         faulty_leg = self.faults.vector.view(-1, 4, 3).any(-1)
         self.normal_legs = ~faulty_leg
         self.faulty_leg_joints = faulty_leg.repeat_interleave(3, dim=1).float()
+        return state["unstable"] > 0
 
     def _refresh_rows(self, env_ids: torch.Tensor) -> None:
         """After resets: the observed state of the new episodes only (rewards wait for the next step)."""
-        for name, value in self._kinematics(env_ids.cpu()).items():
+        for name, value in self._kinematics(self._sim_state(env_ids)).items():
             getattr(self, name)[env_ids] = value
 
     def _update_contacts(self) -> torch.Tensor:
@@ -237,12 +244,11 @@ class FaultLocomotionEnv(VecEnv):
         applied = self.applied_actions if cfg.action_latency else self.actions
         self.applied_actions = self.actions
         self.last_joint_vel = self.joint_vel
-        if self.pushes.update(self.dt):
-            self.sim.set_push_force(self.pushes.force)
-        unstable = self.sim.step(self.default_joint_pos + cfg.action_scale * applied).to(self.device)
+        self.pushes.update(self.dt)
+        self._step_sim(self.default_joint_pos + cfg.action_scale * applied)
         self.episode_length_buf += 1
         self._steps += 1
-        self._refresh()
+        unstable = self._refresh()
         self.faults.update(self.episode_length_buf * self.dt, self.joint_pos)
         self.commands.update(self.dt)
         contact_filt = self._update_contacts()
@@ -363,17 +369,18 @@ class FaultLocomotionEnv(VecEnv):
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
         self.commands.went_straight[env_ids] = False
         self.commands.resample(env_ids)
-        self.pushes.reset(env_ids)
-        self.sim.set_push_force(self.pushes.force)
+        self.pushes.reset(env_ids)  # the simulator takes the forces with the next step's targets
         self.faults.sample(env_ids)
         self.curriculum.start(env_ids, was_faulty, self.faults.faulty[env_ids])
         origin = self.curriculum.origins(env_ids)
         qpos, qvel = self.sim.standing_state(n)
         xy = origin[:, :2] + self.cfg.spawn_xy_noise * (2 * u[:, :2] - 1)
-        qpos[:, :2] = xy.double().cpu()
-        qpos[:, 2] += origin[:, 2].double().cpu()
-        qpos[:, 3:7] = yaw_quat(2 * torch.pi * u[:, 2]).double().cpu()
-        self.sim.reset(env_ids.cpu(), qpos, qvel)
+        # one copy host-ward: the ids (exact as floats) and the spawn x, y, height and heading
+        spawn = torch.cat([env_ids[:, None], xy, origin[:, 2:3], yaw_quat(2 * torch.pi * u[:, 2])], 1).double().cpu()
+        qpos[:, :2] = spawn[:, 1:3]
+        qpos[:, 2] += spawn[:, 3]
+        qpos[:, 3:7] = spawn[:, 4:]
+        self.sim.reset(spawn[:, 0].long(), qpos, qvel)
         self.spawn_xy[env_ids] = xy
         for buffer in (self.actions, self.last_actions, self.last_last_actions, self.applied_actions,
                        self.feet_air_time):
@@ -383,7 +390,8 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_sums[env_ids] = 0.0
         self.episode_lin_vel_error[env_ids] = 0.0
         self.episode_outweighed[env_ids] = 0.0
-        self.faults.update(self.episode_length_buf * self.dt, self.sim.joint_pos.to(self.device, torch.float32))
+        # a `hold` lock that sets in now takes the spawn pose, the default one (standing_state)
+        self.faults.update(self.episode_length_buf * self.dt, self.default_joint_pos.expand(self.num_envs, 12))
         self.last_joint_vel[env_ids] = 0.0
         return log
 

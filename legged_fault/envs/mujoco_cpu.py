@@ -6,7 +6,8 @@ exposes are zero-copy views of the batch's arrays. The PD law runs inside MuJoCo
 joint's position servo has gain k Kp', bias -k Kp' q - k Kd' qdot and forcerange +-k limit,
 with k = motor strength x torque scale, which equals k * clip(PD, +-limit) exactly the
 paper's semantics for a weakened motor (clip(k x, k L) = k clip(x, L) for k >= 0). One
-policy step is then one call of `decimation` substeps with no Python in between.
+policy step is then one call of `decimation` substeps with no Python in between. `state()` gathers
+the task's fields into one float32 buffer (pinned for a CUDA task) with one numpy copy per field.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from mujoco import batch as mjbatch
 
 from legged_fault.envs.robot import JOINT_NAMES, LEGS
 from legged_fault.envs.scene import build_model
-from legged_fault.envs.simulator import SimCfg, Simulator
+from legged_fault.envs.simulator import STATE_WIDTH, SimCfg, Simulator, unpack_state
 
 _ACC_STAGE = mujoco.mjtStage.mjSTAGE_ACC.value
 
@@ -40,7 +41,7 @@ def _np(x: torch.Tensor) -> np.ndarray:
 
 
 class MujocoCpuSimulator(Simulator):
-    def __init__(self, cfg: SimCfg, terrain=None):
+    def __init__(self, cfg: SimCfg, terrain=None, pin_memory: bool = False):
         self.cfg = cfg
         self.model = build_model(cfg.robot, cfg.contact, terrain, cfg.timestep)
         self.num_envs = cfg.num_envs
@@ -98,6 +99,13 @@ class MujocoCpuSimulator(Simulator):
         self._target_low = np.full((n, 12), -np.inf)
         self._target_high = np.full((n, 12), np.inf)
         self._warnings = np.zeros(n, dtype=np.int64)
+        self._unstable_now = np.zeros(n, dtype=bool)
+        self._state = torch.empty(n, STATE_WIDTH, dtype=torch.float32, pin_memory=pin_memory)
+        packed = unpack_state(self._state)
+        sources = {"qpos": self._qpos, "qvel": self._qvel, "foot_pos": self._foot_pos, "foot_vel": self._foot_vel,
+                   "foot_force": self.foot_force, "body_contact_force": self.body_contact_force,
+                   "joint_torque": self._actuator_force, "joint_targets": self._ctrl, "unstable": self._unstable_now}
+        self._gather = [(np.asarray(sources[name]), field.numpy()) for name, field in packed.items()]
         self.resample_physics(torch.arange(n))
 
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
@@ -146,6 +154,11 @@ class MujocoCpuSimulator(Simulator):
     def torque_scale(self) -> torch.Tensor:
         return _t(self._torque_scale)
 
+    def state(self) -> torch.Tensor:
+        for source, target in self._gather:
+            np.copyto(target, source)
+        return self._state
+
     # --- commands ---
     def step(self, joint_targets: torch.Tensor) -> torch.Tensor:
         np.clip(_np(joint_targets), self._target_low, self._target_high, out=self._ctrl)
@@ -155,7 +168,8 @@ class MujocoCpuSimulator(Simulator):
                 self.batch.step(nstep=1)
         else:
             self.batch.step(nstep=self.decimation)
-        return torch.from_numpy(self._unstable())
+        self._unstable_now[:] = self._unstable()
+        return torch.from_numpy(self._unstable_now.copy())
 
     def _unstable(self) -> np.ndarray:
         warnings = self.batch.warning[:, :, 1].sum(axis=1)
@@ -178,6 +192,7 @@ class MujocoCpuSimulator(Simulator):
         self._xfrc[ids] = 0.0
         self.batch.forward(sorted_ids, stage=_ACC_STAGE)
         self._warnings[ids] = self.batch.warning[ids, :, 1].sum(axis=1)
+        self._unstable_now[ids] = False
 
     def set_torque_scale(self, env_ids: torch.Tensor, scale: torch.Tensor) -> None:
         ids = _ids(env_ids)

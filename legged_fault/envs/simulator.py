@@ -8,11 +8,14 @@ targets q_des at 50 Hz, the PD runs at every 5 ms physics step (decimation 4):
 where Kp', Kd' carry the per-env gain factors, s the per-env motor strength and k_tau the
 per-joint torque scale (a weakened motor); [lo, hi] are per-joint target bounds (a locked
 joint). State is exposed as (N, ...) torch tensors on the backend's device, so the task
-above runs unchanged on the CPU backend here and on a GPU backend.
+above runs unchanged on the CPU backend here and on a GPU backend. The task reads it packed
+(`state()`, STATE_LAYOUT): one float32 row per env, which reaches the task's device in one copy.
 """
 
 from __future__ import annotations
 
+import importlib
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -27,7 +30,7 @@ class PhysicsRandomizationCfg:
     """Per-env physical variation, each drawn uniformly from (min, max) at start-up.
 
     Defaults are the nominal robot (no variation); the task config widens them
-    (legged_gym-style ranges, DESIGN.md section 5).
+    (legged_gym-style ranges, docs/task.md).
     """
 
     foot_friction: tuple[float, float] = (0.8, 0.8)  # the feet set the contact friction
@@ -51,7 +54,7 @@ CONDIMS = (3, 4, 6)
 
 @dataclass
 class ContactCfg:
-    # Chosen by measurement (README, "Contact settings"): the pyramidal cone at impratio 1
+    # Chosen by measurement (docs/simulator.md, "Contact settings"): the pyramidal cone at impratio 1
     # is the fastest; condim 3 (sliding friction only) suffices for point feet.
     cone: str = "pyramidal"
     impratio: float = 1.0
@@ -64,8 +67,14 @@ class ContactCfg:
         check_positive("contact.impratio", self.impratio)
 
 
+# simulator backends by name, each its class's import path (resolved when built, as rsl-rl resolves
+# its plugins): a new backend is one file and one entry here
+BACKENDS = {"mujoco_cpu": "legged_fault.envs.mujoco_cpu:MujocoCpuSimulator"}
+
+
 @dataclass
 class SimCfg:
+    backend: str = "mujoco_cpu"  # a key of BACKENDS
     num_envs: int = 1024
     threads: int = 0  # 0: every CPU core
     decimation: int = 4  # physics steps per policy step: 200 Hz PD under a 50 Hz policy
@@ -80,6 +89,7 @@ class SimCfg:
     randomization: PhysicsRandomizationCfg = field(default_factory=PhysicsRandomizationCfg)
 
     def __post_init__(self) -> None:
+        check_choice("sim.backend", self.backend, BACKENDS)
         if not (isinstance(self.num_envs, int) and self.num_envs > 0):
             raise ConfigError(f"num_envs must be a positive integer, got {self.num_envs}")
         if self.threads < 0:
@@ -88,6 +98,25 @@ class SimCfg:
             raise ConfigError(f"decimation must be >= 1, got {self.decimation}")
         check_positive("timestep", self.timestep)
         check_positive("max_speed", self.max_speed)
+
+
+# The fields the task reads after a step, side by side in one float32 row per env (`Simulator.state`):
+# name -> shape per env. `unstable` is 1 where the env went unstable in the last step.
+STATE_LAYOUT = {
+    "qpos": (19,), "qvel": (18,), "foot_pos": (4, 3), "foot_vel": (4, 3), "foot_force": (4,),
+    "body_contact_force": (5,), "joint_torque": (12,), "joint_targets": (12,), "unstable": (),
+}
+STATE_WIDTH = sum(math.prod(shape) for shape in STATE_LAYOUT.values())
+
+
+def unpack_state(packed: torch.Tensor) -> dict[str, torch.Tensor]:
+    """(n, STATE_WIDTH) rows -> STATE_LAYOUT's fields as views of them ((n, *shape) each)."""
+    fields, start = {}, 0
+    for name, shape in STATE_LAYOUT.items():
+        width = math.prod(shape)
+        fields[name] = packed[:, start : start + width].view(-1, *shape)
+        start += width
+    return fields
 
 
 class Simulator(ABC):
@@ -149,6 +178,11 @@ class Simulator(ABC):
     def joint_targets(self) -> torch.Tensor:
         """(N, 12) q_des the PD tracked in the last step, after the target bounds (a locked joint's clip)."""
 
+    @abstractmethod
+    def state(self) -> torch.Tensor:
+        """(N, STATE_WIDTH) float32: every STATE_LAYOUT field now, packed (unpack_state). One buffer,
+        rewritten by the next call; pinned host memory where the backend was built with pin_memory."""
+
     # --- commands ---
     @abstractmethod
     def step(self, joint_targets: torch.Tensor) -> torch.Tensor:
@@ -208,10 +242,8 @@ class Simulator(ABC):
         return self.qvel[:, 3:6]
 
 
-def make_simulator(cfg: SimCfg, terrain=None, backend: str = "mujoco_cpu") -> Simulator:
-    """Build a simulator backend by name on a terrain (default: a flat plane)."""
-    if backend == "mujoco_cpu":
-        from legged_fault.envs.mujoco_cpu import MujocoCpuSimulator
-
-        return MujocoCpuSimulator(cfg, terrain)
-    raise ConfigError(f"unknown simulator backend {backend!r}; allowed: mujoco_cpu")
+def make_simulator(cfg: SimCfg, terrain=None, pin_memory: bool = False) -> Simulator:
+    """Build the backend `cfg.backend` on a terrain (default: a flat plane); `pin_memory` keeps a
+    host backend's packed state page-locked, for a task on a CUDA device (faster copies there)."""
+    module, name = BACKENDS[cfg.backend].split(":")
+    return getattr(importlib.import_module(module), name)(cfg, terrain, pin_memory)
