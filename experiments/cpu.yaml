@@ -1,5 +1,5 @@
 # The CPU-sized DreamFLEX experiment: what `legged-fault train` runs with no arguments.
-# 1024 envs for 850 iterations, sized for a 2-core laptop (README: "Training on a CPU").
+# 1024 envs for 850 iterations, sized for a 2-core laptop (docs/lab_notebook/training_on_a_cpu.md).
 # The hour goes to the ground its bar is measured on: smooth slopes, rough ground and fractal
 # noise (no stairs or discrete blocks; experiments/paper.yaml trains on all five kinds).
 variant: dreamflex
@@ -7,18 +7,18 @@ max_iterations: 850
 log_dir: runs/dreamflex_cpu
 algorithm:
   # bfloat16 updates where the CPU multiplies it natively, AMX or AVX512-BF16 (1.2-1.4x faster
-  # iterations, the same learning curve: README "Mixed precision"); float32 elsewhere
+  # iterations, the same learning curve: docs/training.md, "Mixed precision"); float32 elsewhere
   mixed_precision: auto
   model:
     # the critic at half the actor's width (the paper sizes only the actor): the update's largest
     # network, so 1.3x cheaper iterations, learning per iteration as the 512-256-128 critic does
-    # (README "Training on a CPU")
+    # (docs/lab_notebook/training_on_a_cpu.md)
     critic_hidden_dims: [256, 128, 64]
 task:
   sim:
     num_envs: 1024
   commands:
-    # half the commands straight ahead, vx ~ U(0, 1), the rest from the box [-1, 1]^3 (README
+    # half the commands straight ahead, vx ~ U(0, 1), the rest from the box [-1, 1]^3 (docs/task.md,
     # "Commands"): the whole bar at 850 iterations on three seeds of four (at 700 on two), the box
     # alone on none of four at 700
     forward_share: 0.5

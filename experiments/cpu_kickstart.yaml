@@ -1,4 +1,4 @@
-# The CPU experiment with a teacher of the locked calves (README "Training on a CPU"): a specialist
+# The CPU experiment with a teacher of the locked calves (docs/lab_notebook/training_on_a_cpu.md): a specialist
 # of the locked front-left calf (that lock in every episode), trained on with all four calves in
 # the draw, then the generalist, kickstarted by it on the samples of a locked left calf and,
 # through the mirror, a right one. 650 + 350 iterations, each stage in a folder of the run's own.
@@ -16,10 +16,10 @@ stages:
       task.faults.joint_weights: [0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1]
 task:
   commands:
-    forward_share: 0.0  # every command from the box, as the recipe was measured (README)
+    forward_share: 0.0  # every command from the box, as the recipe was measured (docs/lab_notebook)
 algorithm:
   model:
-    critic_hidden_dims: [512, 256, 128]  # the paper-size critic, as the recipe was measured (README)
+    critic_hidden_dims: [512, 256, 128]  # the paper-size critic, as the recipe was measured (docs/lab_notebook)
   kickstart:
     teacher: "{log_dir}/calf_teacher/model_649.pt"
     joints: FL_calf,RL_calf
