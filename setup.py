@@ -4,7 +4,12 @@ setup(
     name="legged_fault",
     version="0.1.0",
     description="Fault-tolerant quadruped locomotion (DreamFLEX) on MuJoCo and rsl-rl",
-    packages=find_packages(include=["legged_fault", "legged_fault.*"]),
+    # the Go1 model and the experiment files live at the repository's top level and ship inside the
+    # package, found through importlib.resources (RESOURCES and EXPERIMENTS in legged_fault/__init__.py)
+    packages=find_packages(include=["legged_fault", "legged_fault.*"])
+    + ["legged_fault.resources", "legged_fault.experiments"],
+    package_dir={"legged_fault.resources": "resources", "legged_fault.experiments": "experiments"},
+    package_data={"legged_fault.resources": ["robots/go1/*.xml"], "legged_fault.experiments": ["*.yaml"]},
     python_requires=">=3.10",
     install_requires=[
         "torch>=2.3",

@@ -25,10 +25,10 @@ import torch.nn as nn
 import yaml
 from tensordict import TensorDict
 
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, check_choice, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES
-from legged_fault.atomic_io import write_atomic
 from legged_fault.modules.actors import EstimatorActor
 from legged_fault.modules.femnet import OBS_DIM
 from legged_fault.runners.policy_io import LoadedPolicy, layout_policy, read_policy_checkpoint

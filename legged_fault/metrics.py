@@ -1,4 +1,4 @@
-"""The evaluation metrics as small pure functions of per-step traces (torch tensors).
+"""Metrics that training logs and the evaluation reports, as small pure functions of per-step traces.
 
 Traces are shaped (T, N, ...) for T policy steps of N envs; `done` (T, N) marks the steps after
 which an env fell (or went unstable). An env is "alive" before its first such step.

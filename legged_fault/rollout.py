@@ -3,7 +3,7 @@
 Every array is (T, N, ...) for T policy steps of N envs (`time` is (T,)). Row t holds the state
 reached by step t, before any reset; `done[t]` says that env was reset after it (it fell or went
 unstable; the episode is made as long as the rollout, so no time-out cuts it), and row t + 1 then
-starts from a fresh spawn with the forced scenario kept. The README lists the arrays.
+starts from a fresh spawn with the forced scenario kept. docs/evaluation.md lists the arrays.
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, apply_overrides, check_out_path, check_positive
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from legged_fault.envs.robot import RobotCfg
 from legged_fault.envs.scene import load_robot_spec
-from legged_fault.atomic_io import write_atomic
 from legged_fault.envs.terrain import TerrainCfg
 
 SCRIPTED = ("zero", "random")

@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 from legged_fault.config import ConfigError
-from legged_fault.evaluation.metrics import mean_ci95
+from legged_fault.metrics import mean_ci95
 from legged_fault.runners.variants import check_variant
 from legged_fault.tb_logs import read_scalars
 from legged_fault.train import checkpoints, experiment_path, iterations_left, load_experiment, run_folders, train

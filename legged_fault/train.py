@@ -1,4 +1,4 @@
-"""Train a variant: `legged-fault train ...`, or `torchrun --nproc_per_node=K -m legged_fault.train ...`.
+"""Train a variant: `legged-fault train ...`, or `torchrun --nproc_per_node=K -m legged_fault.cli train ...`.
 
 An experiment is a YAML file of TrainCfg overrides (experiments/NAME.yaml; `extends: NAME` takes
 another's first); the command line overrides it in turn. Each run folder holds the checkpoints
@@ -13,7 +13,6 @@ import copy
 import os
 import re
 import subprocess
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,13 +20,13 @@ import torch
 import yaml
 
 import legged_fault
+from legged_fault import EXPERIMENTS
 from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, apply_overrides, field_names, flatten, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
 
-EXPERIMENTS = Path(legged_fault.__file__).resolve().parent.parent / "experiments"
 DEFAULT_EXPERIMENT = "cpu"
 
 
@@ -44,7 +43,8 @@ class StageCfg:
         if not isinstance(self.folder, str) or Path(self.folder).name != self.folder or self.folder in ("", ".", ".."):
             raise ConfigError(f"stages: folder {self.folder!r} must be a plain folder name, e.g. calf_teacher")
         if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
-            raise ConfigError(f"stages: {self.folder}: max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+            raise ConfigError(f"stages: {self.folder}: max_iterations must be an integer >= 1, "
+                              f"got {self.max_iterations!r}")
         if not isinstance(self.set, dict):
             raise ConfigError(f"stages: {self.folder}: set must map dotted config keys to values")
 
@@ -73,7 +73,8 @@ class TrainCfg:
             if isinstance(stage, dict):
                 unknown = set(stage) - set(STAGE_KEYS)
                 if unknown:
-                    raise ConfigError(f"stages[{i}]: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(STAGE_KEYS)}")
+                    raise ConfigError(f"stages[{i}]: unknown key {sorted(unknown)[0]!r}; "
+                                      f"allowed: {', '.join(STAGE_KEYS)}")
                 self.stages[i] = StageCfg(**stage)
 
 
@@ -160,7 +161,8 @@ def code_version() -> str:
 
 
 def checkpoints(folder: str | Path) -> list[Path]:
-    found = [(int(m.group(1)), p) for p in Path(folder).glob("model_*.pt") if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
+    found = [(int(m.group(1)), p) for p in Path(folder).glob("model_*.pt")
+             if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
     return [p for _, p in sorted(found)]
 
 
@@ -312,14 +314,3 @@ def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
         runner.learn(cfg.max_iterations - runner.current_learning_iteration)
         finals.append(folder / f"model_{runner.current_learning_iteration}.pt")
     return finals
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m legged_fault.train` (torchrun) shares the `legged-fault train` arguments."""
-    from legged_fault.cli import main as cli_main
-
-    return cli_main(["train", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

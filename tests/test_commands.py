@@ -35,7 +35,8 @@ def test_forward_share_walks_straight_ahead_that_share_of_the_time():
 
 
 def test_went_straight_marks_the_envs_given_a_straight_command_until_cleared():
-    commands = VelocityCommands(CommandCfg(forward_share=0.5), 400, torch.device("cpu"), torch.Generator().manual_seed(0))
+    commands = VelocityCommands(CommandCfg(forward_share=0.5), 400, torch.device("cpu"),
+                                torch.Generator().manual_seed(0))
     commands.resample(torch.arange(400))
     first = commands.went_straight.clone()
     assert torch.equal(first, straight(commands.command))

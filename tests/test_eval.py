@@ -15,9 +15,9 @@ from legged_fault import cli
 from legged_fault.config import ConfigError
 from legged_fault.envs.faults import parse_scenario
 from legged_fault.envs.terrain import TerrainCfg
-from legged_fault.rollout import build_env, joint_ranges
 from legged_fault.evaluation.ate import DEFAULT_SCENARIOS
 from legged_fault.evaluation.transition import transition_metrics, until_fall
+from legged_fault.rollout import build_env, joint_ranges
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 from tests.task_helpers import task_cfg
 

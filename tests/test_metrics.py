@@ -5,10 +5,19 @@ import math
 import pytest
 import torch
 
-from legged_fault.evaluation.ate import scenario_result
-from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, ate_alive, detection_latency, fall_step,
-                                             false_positive_rate, fault_metrics, mean_ci95, survival_rate)
 from legged_fault.envs.faults import FaultScenario
+from legged_fault.evaluation.ate import scenario_result
+from legged_fault.metrics import (
+    absolute_tracking_error,
+    alive,
+    ate_alive,
+    detection_latency,
+    fall_step,
+    false_positive_rate,
+    fault_metrics,
+    mean_ci95,
+    survival_rate,
+)
 
 T, DT = 10, 0.02
 FR_CALF = 5

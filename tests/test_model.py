@@ -47,7 +47,8 @@ def test_joint_order_ranges_and_torque_limits(model):
 def test_robot_never_collides_with_itself(model):
     robot = [g for g in range(model.ngeom) if model.geom_bodyid[g] != 0]
     colliding = [g for g in robot if model.geom_contype[g] or model.geom_conaffinity[g]]
-    assert {model.geom(g).name for g in colliding} == {"trunk"} | {f"{leg}_{p}" for leg in LEGS for p in ("knee", "foot")}
+    assert {model.geom(g).name for g in colliding} == (
+        {"trunk"} | {f"{leg}_{p}" for leg in LEGS for p in ("knee", "foot")})
     for a in colliding:
         for b in colliding:
             assert not (model.geom_contype[a] & model.geom_conaffinity[b])

@@ -88,7 +88,8 @@ def test_a_staged_run_trains_its_stages_then_learns_from_the_last_and_resumes_wh
     ({"stages": [{"folder": "teach", "max_iterations": 2, "set": {"task.faults.lock_probability": 1.0}}]},
      "stages: teach: unknown config key 'task.faults.lock_probability'"),
     ({"algorithm.kickstart.teacher": "{log_dir}/teach/model_5.pt"},
-     r"teacher '.*/teach/model_5.pt' is neither a file nor the last checkpoint of a stage \(.*/teach/model_1.pt, .*/teach/model_2.pt\)"),
+     r"teacher '.*/teach/model_5.pt' is neither a file nor the last checkpoint of a stage "
+     r"\(.*/teach/model_1.pt, .*/teach/model_2.pt\)"),
     ({"extends": "staged.yaml"}, "extends itself"),
 ])
 def test_bad_stages_fail_in_one_line_before_any_training(tmp_path, capsys, changes, pattern):
@@ -100,8 +101,8 @@ def test_bad_stages_fail_in_one_line_before_any_training(tmp_path, capsys, chang
 
 
 def test_cpu_kickstart_is_the_recipe_of_three_commands(tmp_path):
-    """experiments/cpu_kickstart.yaml trains what the README's three commands do: the teacher, its
-    folder resumed with every calf, then the kickstarted run."""
+    """experiments/cpu_kickstart.yaml trains what the three commands of docs/lab_notebook/training_on_a_cpu.md
+    do: the teacher, its folder resumed with every calf, then the kickstarted run."""
     cfg = load_experiment("cpu_kickstart", {"log_dir": "runs/x"})
     first, second = stage_cfgs(cfg)
     teacher = "task.faults.joint_weights"

@@ -110,7 +110,7 @@ def test_terminal_obs_shows_the_end_state_while_obs_is_the_fresh_spawn():
     terminal = extras["terminal_obs"]
     assert terminal[2, GRAVITY][2] > 0.9  # it ended upside down: gravity points up in the body frame
     assert obs["policy"][2, GRAVITY][2] < -0.9  # and starts again upright
-    assert torch.equal(obs["history"][2], obs["policy"][2].repeat(5))
+    assert torch.equal(obs["history"][2], obs["policy"][2].repeat(6))
     keep = [0, 1, 3]
     assert torch.equal(terminal[keep], obs["policy"][keep])
     assert "log" in extras and extras["log"]["Env/unstable_resets"] == 0
@@ -171,7 +171,7 @@ def test_without_auto_reset_done_envs_are_left_alone():
     fresh = env.get_observations()
     assert (env.episode_length_buf == torch.tensor([0, 5, 0, 5])).all()
     assert torch.equal(fresh["policy"][[1, 3]], before[[1, 3]])  # the others keep theirs, noise and all
-    assert torch.equal(fresh["history"][[0, 2]], fresh["policy"][[0, 2]].repeat(1, 5))
+    assert torch.equal(fresh["history"][[0, 2]], fresh["policy"][[0, 2]].repeat(1, 6))
     assert torch.equal(fresh["history"][[1, 3], :45], before[[1, 3]])
 
 
@@ -326,6 +326,39 @@ def test_reset_after_steps_under_inference_mode_works_outside_it():
             env.step(a)
     env.reset_envs(torch.tensor([1]))
     obs = env.get_observations()
-    assert torch.equal(obs["history"][1], obs["policy"][1].repeat(5))  # the new episode's first frame
+    assert torch.equal(obs["history"][1], obs["policy"][1].repeat(6))  # the new episode's first frame
     obs, *_ = env.step(torch.zeros(3, 12))
     assert obs["policy"].isfinite().all()
+
+
+KNEEL = torch.tensor([0.0, 0.0, -2.7] * 4)  # thighs straight down, calves folded up: the knees carry the robot
+
+
+def kneel(env: FaultLocomotionEnv) -> torch.Tensor:
+    """Put every robot on its four knees (trunk 0.24 m up, clear of the ground); the actions holding it."""
+    qpos, qvel = env.sim.standing_state(env.num_envs)
+    qpos[:, 2], qpos[:, 7:] = 0.213 + 0.028, KNEEL.double()
+    env.sim.reset(torch.arange(env.num_envs), qpos, qvel)
+    return ((KNEEL - env.default_joint_pos) / env.cfg.action_scale).expand(env.num_envs, 12)
+
+
+@pytest.mark.parametrize("knee_contact", [True, False])
+def test_a_knee_on_the_ground_ends_the_episode_only_with_knee_contact(knee_contact):
+    cfg = task_cfg(2, faults=FaultCfg(fault_probability=0.0))
+    cfg.terminations.knee_contact = knee_contact
+    cfg.rewards.terms["knee_collision"].weight = -1.0
+    env = FaultLocomotionEnv(cfg)
+    hold = kneel(env)
+    _, rewards, dones, extras = env.step(hold)
+    assert (env.body_contact_force[:, 1:] > 1.0).all() and not (env.body_contact_force[:, 0] > 1.0).any()
+    assert dones.tolist() == ([1, 1] if knee_contact else [0, 0])
+    if knee_contact:  # both healthy episodes ended by a knee, none by the trunk or a tilt
+        log = extras["log"]
+        causes = [float(log[f"Terminations/{cause}_healthy"]) for cause in ("knee", "trunk", "tilt")]
+        assert causes == [1.0, 0.0, 0.0] and "Terminations/knee_locked" not in log
+    else:
+        for _ in range(10):  # it stays down on its knees, charged for each of them every step
+            _, _, dones, _ = env.step(hold)
+            assert not dones.any()
+        index = env.reward_names.index("knee_collision")
+        torch.testing.assert_close(env.episode_sums[:, index], torch.full((2,), -4.0 * env.dt * 11))

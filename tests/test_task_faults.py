@@ -89,7 +89,7 @@ def test_pd_law_with_faults_substep_by_substep(held_robot):
     assert k_tau[RR_THIGH].item() == pytest.approx(0.3)
     q_cen = env.faults.q_cen[:, FR_CALF].double()
     saturated = False
-    for t, a in enumerate(random_actions(100, 3, seed=1) * 3):  # large actions: the clip matters
+    for a in random_actions(100, 3, seed=1) * 3:  # large actions: the clip matters
         qpos, qvel = env.sim.qpos.clone(), env.sim.qvel.clone()
         env.step(a)
         q_des = (env.default_joint_pos + env.cfg.action_scale * a).double()
@@ -197,7 +197,7 @@ def test_failure_curriculum_widens_only_past_the_threshold_by_the_stated_steps()
     # bounded by the joint limits and by 0
     assert torch.equal(cur.q_low, ranges[:, 0]) and torch.equal(cur.q_high, ranges[:, 1])
     assert cur.k_low.item() == 0.0
-    assert ((cur.q_low <= cur.q_high)).all()
+    assert (cur.q_low <= cur.q_high).all()
 
 
 def test_failure_curriculum_is_judged_by_faulty_episodes_of_the_present_ranges_only():

@@ -57,6 +57,8 @@ def test_weights_are_dreamwaqs_and_table_is():
         # paper Table I
         "feet_air_time": 1.5, "foot_clearance": -0.5, "raibert": -1e-5, "faulty_leg_joint_motion": -0.2,
         "faulty_leg_contact": -0.1,
+        # off while a knee on the ground ends the episode (terminations.knee_contact)
+        "knee_collision": 0.0,
     }
     assert set(R.TASK_TERMS) == {"track_lin_vel", "track_yaw_rate"}
 
@@ -134,6 +136,14 @@ def test_penalty_terms_follow_their_formula_and_are_weighted_negative(name):
     assert value[0].item() == pytest.approx(EXPECTED[name], rel=1e-5), (name, value)
     assert value[1] == 0
     assert term.weight < 0
+
+
+def test_knee_collision_counts_the_knees_on_the_ground_not_the_trunk():
+    env = state()
+    env.body_contact_force = torch.zeros(2, 5)  # trunk, then the FL, FR, RL, RR knees (N)
+    env.body_contact_force[0] = torch.tensor([50.0, 20.0, 0.0, 0.05, 3.0])  # 0.05 N: under the 0.1 N threshold
+    assert R.knee_collision(env).tolist() == [2.0, 0.0]
+    assert R.knee_collision(env, threshold=10.0).tolist() == [1.0, 0.0]
 
 
 def test_feet_air_time_rewards_long_steps_of_normal_legs_only_while_moving():

@@ -307,7 +307,8 @@ def test_a_killed_run_resumes_to_its_planned_iterations_and_no_further(tmp_path,
     (run / "model_2.pt").unlink()  # killed after iteration 1
     assert cli.main(["train", "--log-dir", str(run), "--resume"]) == 0
     assert [p.name for p in checkpoints(str(run))] == ["model_0.pt", "model_1.pt", "model_2.pt"]
-    assert torch.load(run / "model_2.pt", weights_only=False)["env_state"]["steps"] == 3 * SMALL["algorithm.num_steps_per_env"]
+    assert (torch.load(run / "model_2.pt", weights_only=False)["env_state"]["steps"]
+            == 3 * SMALL["algorithm.num_steps_per_env"])
     capsys.readouterr()
     assert cli.main(["train", "--log-dir", str(run), "--resume"]) == 2
     assert capsys.readouterr().err == (f"legged-fault: error: {run} has trained its 3 iterations: "

@@ -67,8 +67,10 @@ class VelocityCommands:
         if self.fixed is not None:
             self.command[env_ids] = self.fixed
             return
-        lows = torch.tensor([self.cfg.lin_vel_x[0], self.cfg.lin_vel_y[0], self.cfg.yaw_rate[0]], device=self.command.device)
-        highs = torch.tensor([self.cfg.lin_vel_x[1], self.cfg.lin_vel_y[1], self.cfg.yaw_rate[1]], device=self.command.device)
+        lows = torch.tensor([self.cfg.lin_vel_x[0], self.cfg.lin_vel_y[0], self.cfg.yaw_rate[0]],
+                            device=self.command.device)
+        highs = torch.tensor([self.cfg.lin_vel_x[1], self.cfg.lin_vel_y[1], self.cfg.yaw_rate[1]],
+                             device=self.command.device)
         u = torch.rand(n, 3, device=self.command.device, generator=self._gen)
         cmd = lows + (highs - lows) * u
         if self.cfg.forward_share > 0:  # drawn only then, so that 0 keeps the generator's sequence

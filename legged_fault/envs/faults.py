@@ -66,7 +66,8 @@ class FaultCfg:
         for name in ("fault_probability", "locked_probability", "hard_fault_share", "full_k_range_share", "k_max"):
             check_share(f"faults.{name}", getattr(self, name))
         if not 1 <= self.max_faulty_joints <= len(JOINT_NAMES):
-            raise ConfigError(f"faults.max_faulty_joints must be in 1..{len(JOINT_NAMES)}, got {self.max_faulty_joints}")
+            raise ConfigError(f"faults.max_faulty_joints must be in 1..{len(JOINT_NAMES)}, "
+                              f"got {self.max_faulty_joints}")
         if not 0.0 <= self.onset[0] <= self.onset[1]:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
         check_choice("faults.pacing", self.pacing, PACINGS)

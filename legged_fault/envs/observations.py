@@ -7,8 +7,8 @@ velocity is 0.05 after its scale 0.25.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import torch
 

@@ -8,8 +8,8 @@ sum_i w_i r_i dt.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import torch
 
@@ -122,7 +122,8 @@ class RewardTerm:  # mutable: `--set rewards.terms.<name>.weight=W` (or `.params
 
     def __post_init__(self) -> None:
         # every keyword of the function, at its default unless given: seen in config.yaml, settable
-        defaults = {k: p.default for k, p in inspect.signature(self.func).parameters.items() if p.default is not p.empty}
+        defaults = {k: p.default for k, p in inspect.signature(self.func).parameters.items()
+                    if p.default is not p.empty}
         self.params = defaults | self.params
 
 
@@ -136,7 +137,7 @@ TASK_TERMS = ("track_lin_vel", "track_yaw_rate")
 
 def default_terms() -> dict[str, RewardTerm]:
     return {
-        # DreamWaQ basic rewards (DESIGN.md section 5); its own foot clearance is replaced by Table I's
+        # DreamWaQ basic rewards (docs/task.md); its own foot clearance is replaced by Table I's
         "track_lin_vel": RewardTerm(track_lin_vel, 1.0),
         "track_yaw_rate": RewardTerm(track_yaw_rate, 0.5),
         "lin_vel_z": RewardTerm(lin_vel_z, -2.0),
@@ -174,7 +175,7 @@ class RewardCfg:
     # charge 4 (weight -200 x dt).
     fall_penalty: float = 0.0
     # policy steps of training (24 per rsl-rl iteration) before the penalty starts: charged from
-    # the first step, it teaches a policy that cannot walk yet to stand still (README)
+    # the first step, it teaches a policy that cannot walk yet to stand still (docs/task.md)
     fall_penalty_from_step: int = 0
 
     def __post_init__(self) -> None:

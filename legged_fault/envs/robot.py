@@ -1,4 +1,4 @@
-"""The Unitree Go1: joint order, default pose, PD gains and limits (DESIGN.md section 4)."""
+"""The Unitree Go1: joint order, default pose, PD gains and limits (docs/go1.md)."""
 
 from __future__ import annotations
 

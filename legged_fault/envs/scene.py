@@ -40,7 +40,8 @@ def build_model(robot: RobotCfg, contact: ContactCfg, terrain=None, timestep: fl
     for name in ROBOT_GEOMS:
         spec.geom(name).condim = contact.condim
     if terrain is None:
-        spec.worldbody.add_geom(name="terrain", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], contype=0, conaffinity=1)
+        spec.worldbody.add_geom(name="terrain", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1],
+                                contype=0, conaffinity=1)
     else:
         terrain.add_to_spec(spec)
     spec.geom("terrain").condim = contact.condim

@@ -1,4 +1,4 @@
-"""The terrain curriculum (DESIGN.md section 6): each env walks one column of tiles, level by level.
+"""The terrain curriculum (docs/task.md): each env walks one column of tiles, level by level.
 
 At each reset an env moves up a level if it walked more than half a tile, down if it covered less
 than half its commanded distance; an env promoted past the top level gets a random level, so the

@@ -1,4 +1,4 @@
-"""One pure function per terrain kind: the heights (m) of one tile, Go1-sized (DESIGN.md section 6).
+"""One pure function per terrain kind: the heights (m) of one tile, Go1-sized (docs/terrain.md).
 
 Every kind takes `(rng, difficulty, shape, horizontal_scale, platform_size, params)` and returns
 a float64 (rows, cols) array of heights. Sample (i, j) of a tile lies (i - rows // 2, j - cols // 2)
@@ -10,8 +10,8 @@ height 0 at the tile's edge, so neighbouring tiles meet without a cliff.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

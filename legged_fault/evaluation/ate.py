@@ -10,8 +10,9 @@ variation (training's randomisation), and the same seed gives the same table.
 
 Per scenario, over envs (mean and 95% interval): the ATE (metrics.absolute_tracking_error: a fallen
 robot counts |c| from its fall on), the ATE while up (metrics.ate_alive: each robot's steps before
-its fall, over the robots up for at least one step), the survival rate, and over the last 90% of the run (the last 9 s of 10) while the env is up: fault-vector
-F1, exact-match rate and false-positive rate of the estimate (variants that estimate f_t).
+its fall, over the robots up for at least one step), the survival rate, and over the last 90% of
+the run (the last 9 s of 10) while the env is up: fault-vector F1, exact-match rate and
+false-positive rate of the estimate (variants that estimate f_t).
 """
 
 from __future__ import annotations
@@ -24,14 +25,21 @@ import time
 import numpy as np
 import torch
 
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import check_out_path
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES, LEGS
-from legged_fault.atomic_io import write_atomic
-from legged_fault.evaluation.metrics import (absolute_tracking_error, alive, ate_alive, false_positive_rate,
-                                             fault_metrics, mean_ci95, survival_rate)
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
+from legged_fault.metrics import (
+    absolute_tracking_error,
+    alive,
+    ate_alive,
+    false_positive_rate,
+    fault_metrics,
+    mean_ci95,
+    survival_rate,
+)
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 
 DEFAULT_SCENARIOS = ("none", *(f"{j}:locked" for j in JOINT_NAMES), *(f"{j}:weakened" for j in JOINT_NAMES))
@@ -97,7 +105,8 @@ def scenario_table(results: list[dict]) -> list[str]:
     lines = ["| scenario | ATE (m/s) | ATE while up (m/s) | survival | fault F1 | exact match | false positives |",
              "|---" * 7 + "|"]
     for r in results:
-        cells = [_cell(r["ate"], r["ate_ci95"]), _cell(r["ate_alive"], r["ate_alive_ci95"]), _cell(r["survival"], digits=2)]
+        cells = [_cell(r["ate"], r["ate_ci95"]), _cell(r["ate_alive"], r["ate_alive_ci95"]),
+                 _cell(r["survival"], digits=2)]
         cells += [_cell(r[key], r[f"{key}_ci95"]) for key in FAULT_SCORES]
         lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
     return lines
@@ -144,7 +153,8 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     report = {"checkpoint": checkpoint, "variant": ckpt["variant"], "iteration": ckpt["iter"],
               "mean_ate": statistics.fmean(fault_ates) if fault_ates else None,  # over the fault scenarios
               "protocol": {"num_envs": num_envs, "terrain": terrain, "command": list(velocity), "seconds": seconds,
-                           "seed": seed, "true_inputs": list(truth), "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
+                           "seed": seed, "true_inputs": list(truth),
+                           "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
               "scenarios": results}
     text = markdown(report)
     print(text, end="")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from legged_fault.config import ConfigError, check_out_path
 from legged_fault.atomic_io import write_atomic
+from legged_fault.config import ConfigError, check_out_path
 from legged_fault.sweep import METRICS
 from legged_fault.tb_logs import read_scalars
 

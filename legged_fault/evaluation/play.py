@@ -19,16 +19,15 @@ import uuid
 import mujoco
 import numpy as np
 import rerun as rr
-import torch
 from matplotlib import colormaps
 
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, check_out_path
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv
 from legged_fault.envs.robot import JOINT_NAMES, LEGS
 from legged_fault.envs.scene import load_robot_spec
-from legged_fault.atomic_io import write_atomic
 from legged_fault.envs.terrain import Terrain
 from legged_fault.evaluation.protocol import eval_task, rollout_checkpoint, scenario
 from legged_fault.rollout import build_env

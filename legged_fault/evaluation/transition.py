@@ -15,12 +15,12 @@ import numpy as np
 import torch
 from matplotlib.figure import Figure
 
+from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, check_out_path
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.robot import JOINT_NAMES, LEGS
-from legged_fault.atomic_io import write_atomic
-from legged_fault.evaluation.metrics import FAULT_THRESHOLD, detection_latency, fall_step, tracking_error
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
+from legged_fault.metrics import FAULT_THRESHOLD, detection_latency, fall_step, tracking_error
 from legged_fault.runners.policy_io import read_policy_checkpoint
 
 SETTLE = 1.0  # s: the "before" errors skip the start from standing still
@@ -62,7 +62,7 @@ def transition_figure(arrays: dict[str, np.ndarray], joint: int, onset: float, s
     if fell_at is not None:
         fig.suptitle(f"the robot fell at {fell_at:.2f} s")
     contacts, fault, velocity = fig.subplots(3, 1, sharex=True)
-    for k, leg in enumerate(LEGS):  # (a) a gait diagram: a bar where the foot touches the ground
+    for k in range(len(LEGS)):  # (a) a gait diagram: a bar where the foot touches the ground
         contacts.fill_between(t, k - 0.4, k + 0.4, where=arrays["foot_contact_force"][:, 0, k] > CONTACT_FORCE,
                               step="mid", color="0.3", linewidth=0)
     contacts.set(yticks=range(len(LEGS)), yticklabels=LEGS, ylim=(len(LEGS) - 0.4, -0.6), title="(a) foot contacts")

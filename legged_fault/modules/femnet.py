@@ -60,7 +60,8 @@ class FEMNet(nn.Module):
         super().__init__()
         if modulate and not estimate_fault:
             raise ValueError("modulation needs the fault estimate (estimate_fault=True)")
-        self.latent_dim, self.estimate_fault, self.modulate, self.kl_weight = latent_dim, estimate_fault, modulate, kl_weight
+        self.latent_dim, self.estimate_fault = latent_dim, estimate_fault
+        self.modulate, self.kl_weight = modulate, kl_weight
         self.encoder = MLP(history_dim, encoder_dims[-1], encoder_dims[:-1], activation, last_activation=activation)
         width = encoder_dims[-1]
         self.lin_vel_head = nn.Linear(width, 3)
@@ -94,7 +95,8 @@ class FEMNet(nn.Module):
         gamma_1, gamma_2 = self.modulation(fault_prob)
         return gamma_1 * z + gamma_2
 
-    def features(self, est: Estimate, lin_vel: torch.Tensor | None = None, fault: torch.Tensor | None = None) -> torch.Tensor:
+    def features(self, est: Estimate, lin_vel: torch.Tensor | None = None,
+                 fault: torch.Tensor | None = None) -> torch.Tensor:
         """[v, f, z~] for the policy; true v/f may stand in for the estimates (bootstrapping, evaluation)."""
         v = est.lin_vel if lin_vel is None else lin_vel
         if not self.estimate_fault:
@@ -154,7 +156,8 @@ class FTNetAdaptor(nn.Module):
         out = self.head(self.conv(frames))
         return Estimate(out[..., :3], out[..., 3:])
 
-    def features(self, est: Estimate, lin_vel: torch.Tensor | None = None, fault: torch.Tensor | None = None) -> torch.Tensor:
+    def features(self, est: Estimate, lin_vel: torch.Tensor | None = None,
+                 fault: torch.Tensor | None = None) -> torch.Tensor:
         v = est.lin_vel if lin_vel is None else lin_vel
         f = est.fault_prob if fault is None else fault
         return torch.cat([v, f], dim=-1)

@@ -21,7 +21,7 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
 from tensordict import TensorDict
 
-from legged_fault.evaluation.metrics import fault_metrics
+from legged_fault.metrics import fault_metrics
 from legged_fault.modules.actors import TRUE_INPUTS, EstimatorActor
 from legged_fault.modules.femnet import Targets
 from legged_fault.runners.kickstart import Kickstart, KickstartCfg, load_teacher

@@ -14,7 +14,6 @@ from rsl_rl.runners import OnPolicyRunner
 from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError
 
-
 # 2: FEMNet's FiLM learns from PPO (zero at start), the history holds six frames; 1: neither
 CHECKPOINT_FORMAT = 2
 
@@ -33,7 +32,8 @@ def read_checkpoint(path: str, map_location: str = "cpu") -> dict:
     except FileNotFoundError:
         raise ConfigError(f"checkpoint {path!r} does not exist") from None
     except Exception as exc:  # a truncated or foreign file
-        raise ConfigError(f"cannot load checkpoint {path!r}: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}") from None
+        raise ConfigError(f"cannot load checkpoint {path!r}: "
+                          f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}") from None
 
 
 def check_checkpoint(ckpt: dict, path: str, variant: str, phase: str, layout: dict[str, int],
@@ -101,7 +101,8 @@ class FaultRunner(OnPolicyRunner):
         atomic_save(saved, path)
         self.logger.save_model(path, self.current_learning_iteration)
 
-    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
+    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
+             map_location: str | None = None) -> dict:
         """Resume: every network, optimizer and curriculum; training continues at the next iteration."""
         ckpt = read_checkpoint(path, map_location or self.device)
         check_checkpoint(ckpt, path, self.variant, self.phase, obs_layout(self.env.get_observations()), resume=True)

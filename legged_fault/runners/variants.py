@@ -2,12 +2,16 @@
 
 | variant | policy input | estimator (its loss) |
 |---|---|---|
-| `dreamflex` | o_t, v_t, f_t, z~_t = gamma_1(f_t) z_t + gamma_2(f_t) | FEMNet over the history (BCE on f + MSE on v + VAE); FiLM (gamma_1, gamma_2) learns from the PPO loss with the policy, its gradients stopped at z_t and f_t (the paper names no loss for it) |
+| `dreamflex` | o_t, v_t, f_t, z~_t (FiLM on z_t) | FEMNet over the history (BCE on f + MSE on v + VAE); FiLM: below |
 | `no_fault_vector` | o_t, v_t, z_t | CENet as in DreamWaQ (MSE on v + VAE) |
 | `no_modulation` | o_t, v_t, f_t, z_t | FEMNet without FiLM (BCE + MSE + VAE) |
 | `oracle` | o_t and the privileged state (true v_t, f_t, d_t, height scan) | none |
 | `ftnet` | o_t, v_t, f_t | after FT-Net: 1D-CNN adaptor over 50 observations (MSE + BCE) |
-| `kim` | teacher: as `oracle`; student: o_t, encoder(history) | after Kim et al.: the student's history encoder (an implicit joint-state estimator) learns by distilling the teacher's actions |
+| `kim` | teacher: as `oracle`; student: o_t, encoder(history) | after Kim et al.: distillation (below) |
+
+In `dreamflex`, z~_t = gamma_1(f_t) z_t + gamma_2(f_t): FiLM (gamma_1, gamma_2) learns from the PPO loss
+with the policy, its gradients stopped at z_t and f_t (the paper names no loss for it). In `kim`, the
+student's history encoder (an implicit joint-state estimator) learns by distilling the teacher's actions.
 
 Every critic sees the privileged state. The baselines use our reward set, not the ones their
 papers published (the paper trained them with their own).

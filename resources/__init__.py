@@ -1,0 +1,1 @@
+"""The robot models, shipped inside the package as `legged_fault.resources`."""
