@@ -41,6 +41,12 @@ def _sweep(args: argparse.Namespace) -> None:
     run_sweep(args.experiment)
 
 
+def _report(args: argparse.Namespace) -> None:
+    from legged_fault.report import write_report
+
+    write_report(args.sweep, args.out)
+
+
 def _terrain(args: argparse.Namespace) -> None:
     from legged_fault.envs.terrain import export_terrain
 
@@ -100,7 +106,7 @@ def _eval_transition(args: argparse.Namespace) -> None:
 def _plot_curves(args: argparse.Namespace) -> None:
     from legged_fault.evaluation.curves import plot_curves
 
-    plot_curves(args.runs, args.out)
+    plot_curves(args.runs, args.out, by_variant=args.by_variant)
 
 
 def _play(args: argparse.Namespace) -> None:
@@ -168,9 +174,16 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a TrainCfg field")
     tr.set_defaults(func=_train)
 
-    sw = sub.add_parser("sweep", help="train variants x seeds of an experiment file, then a summary table")
+    sw = sub.add_parser("sweep", help="train variants x seeds of an experiment file, measure each as Table III, "
+                                      "then a summary table")
     sw.add_argument("experiment", help="experiments/NAME.yaml with a `sweep:` section")
     sw.set_defaults(func=_sweep)
+
+    rp = sub.add_parser("report", help="the results folder from a sweep's: Table III against the paper's, "
+                                       "the figures, the checkpoints, a README generated from the JSON files")
+    rp.add_argument("sweep", metavar="SWEEP_DIR", help="the `out` folder of a `legged-fault sweep`")
+    rp.add_argument("--out", required=True, metavar="DIR", help="the results folder (created; its parent must exist)")
+    rp.set_defaults(func=_report)
 
     ro = sub.add_parser("rollout", help="run a policy in a forced fault scenario, save per-step arrays (.npz)")
     ro.add_argument("--policy", required=True, help="zero, random (uniform in [-1, 1]) or a checkpoint path")
@@ -230,6 +243,9 @@ def build_parser() -> argparse.ArgumentParser:
     pc = plot.add_parser("curves", help="paper Fig. 5: learning curves of several runs in one figure")
     pc.add_argument("runs", nargs="+", metavar="RUN_DIR", help="legged-fault train run folders")
     pc.add_argument("--out", required=True, metavar="FIG.png")
+    pc.add_argument("--by-variant", action="store_true",
+                    help="one line per variant (the variant in each run's config.yaml): the mean over its runs, "
+                         "in a band of the 95%% interval")
     pc.set_defaults(func=_plot_curves)
 
     pl = sub.add_parser("play", help="watch a checkpoint: a rerun recording (--rerun) or MuJoCo's viewer (--viewer)")

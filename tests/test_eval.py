@@ -16,9 +16,12 @@ from legged_fault.config import ConfigError
 from legged_fault.envs.faults import parse_scenario
 from legged_fault.envs.terrain import TerrainCfg
 from legged_fault.evaluation.ate import DEFAULT_SCENARIOS
+from legged_fault.evaluation.curves import group_runs, mean_band
 from legged_fault.evaluation.transition import transition_metrics, until_fall
+from legged_fault.metrics import mean_ci95
 from legged_fault.rollout import build_env, joint_ranges
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
+from legged_fault.tb_logs import read_scalars
 from tests.task_helpers import task_cfg
 
 ONE_THREAD = ["--set", "sim.threads=1"]
@@ -148,6 +151,33 @@ def test_learning_curves_of_several_runs(tmp_path, tiny_checkpoint):
     assert cli.main(["plot", "curves", str(tiny_checkpoint.parent), str(other), "--out", str(fig)]) == 0
     width, height = png_size(fig)
     assert width > height > 300
+
+
+def write_run(folder, variant, track):
+    """A run folder as `legged-fault train` leaves it: its config and its scalars, track[it] per iteration."""
+    folder.mkdir()
+    (folder / "config.yaml").write_text(f"variant: {variant}\n")
+    with SummaryWriter(str(folder)) as writer:
+        for it, value in enumerate(track):
+            writer.add_scalar("Episode_Reward/track_lin_vel", value, it)
+    return str(folder)
+
+
+def test_learning_curves_by_variant_are_a_mean_in_a_band_over_seeds(tmp_path, capsys):
+    runs = [write_run(tmp_path / "a0", "dreamflex", [0.1, 0.2, 0.3]),
+            write_run(tmp_path / "a1", "dreamflex", [0.3, 0.4]), write_run(tmp_path / "b0", "oracle", [0.5, 0.6, 0.7])]
+    groups = group_runs(runs, by_variant=True)
+    assert groups == {"dreamflex (2 runs)": runs[:2], "oracle (1 run)": runs[2:]}
+    iterations, means, halves = mean_band([read_scalars(r) for r in runs[:2]], "Episode_Reward/track_lin_vel")
+    assert iterations == [0, 1] and means == pytest.approx([0.2, 0.3])  # where both seeds logged
+    assert halves == pytest.approx([mean_ci95([0.1, 0.3])[1], mean_ci95([0.2, 0.4])[1]])
+    assert mean_band([read_scalars(runs[2])], "Curriculum/terrain_level") is None
+    fig = tmp_path / "curves.png"
+    assert cli.main(["plot", "curves", *runs, "--out", str(fig), "--by-variant"]) == 0
+    assert png_size(fig)[0] > 600 and "3 runs in 2 lines" in capsys.readouterr().out
+    (tmp_path / "b0" / "config.yaml").unlink()
+    assert cli.main(["plot", "curves", *runs, "--out", str(fig), "--by-variant"]) == 2
+    assert "has no config.yaml naming its variant" in capsys.readouterr().err
 
 
 def test_play_records_an_rrd_that_rerun_reads(tmp_path, tiny_checkpoint):

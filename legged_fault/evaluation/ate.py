@@ -17,6 +17,7 @@ false-positive rate of the estimate (variants that estimate f_t).
 
 from __future__ import annotations
 
+import inspect
 import json
 import statistics
 import sys
@@ -26,9 +27,10 @@ import numpy as np
 import torch
 
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import check_out_path
+from legged_fault.config import ConfigError, check_out_path
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FaultScenario
+from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.envs.robot import JOINT_KINDS, JOINT_NAMES, LEGS
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
 from legged_fault.metrics import (
@@ -40,11 +42,20 @@ from legged_fault.metrics import (
     mean_ci95,
     survival_rate,
 )
-from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
+from legged_fault.runners.policy_io import history_frames, layout_policy, read_policy_checkpoint
 
 DEFAULT_SCENARIOS = ("none", *(f"{j}:locked" for j in JOINT_NAMES), *(f"{j}:weakened" for j in JOINT_NAMES))
 SETTLE_FRACTION = 0.1  # the fault metrics skip the run's first tenth (1 s of 10): the estimator's start-up
 FAULT_SCORES = ("fault_f1", "fault_exact", "false_positive_rate")
+FAULT_KINDS = ("locked", "weakened")
+TABLE_COLUMNS = tuple(f"{kind} {end} {part}" for kind in FAULT_KINDS for end in ("front", "rear")
+                      for part in JOINT_KINDS)
+MEAN_COLUMNS = ("locked mean", "weakened mean", "mean")  # table_columns' means after the 12 columns
+# evaluate_ate's protocol keywords a sweep file may set (`sweep.eval`) and their YAML types
+EVAL_OPTIONS = {"num_envs": (int, "an integer"), "terrain": (str, "a terrain preset"),
+                "command": (str, "vx,vy,yaw"), "seconds": ((int, float), "a number"),
+                "scenarios": (list, "a list of scenario specs"), "seed": (int, "an integer"),
+                "overrides": (list, "a list of KEY=VALUE TaskCfg overrides")}
 
 
 def _summary(values: torch.Tensor) -> tuple[float | None, float | None]:
@@ -86,18 +97,32 @@ def _cell(mean: float | None, half: float | None = None, digits: int = 3) -> str
     return f"{mean:.{digits}f}" + ("" if half is None else f" +- {half:.{digits}f}")
 
 
-def paper_table(report: dict) -> list[str]:
-    """Table III's layout: locked / weakened x front / rear x hip / thigh / calf, left and right averaged."""
-    by_key = {(r["joint"], r["kind"]): r["ate"] for r in report["scenarios"] if r["joint"]}
-    header, row = ["ATE (m/s)"], [report["variant"]]
-    for kind in ("locked", "weakened"):
+def table_columns(report: dict, key: str = "ate") -> dict[str, float | None]:
+    """One report's `key` (a scenario metric: ate, ate_alive, survival, fault_f1) in Table III's layout:
+    the 12 columns (TABLE_COLUMNS: locked / weakened x front / rear x hip / thigh / calf, left and right
+    averaged), then its means over the locked, the weakened and all fault scenarios (MEAN_COLUMNS).
+    None where a scenario of the column or mean was not run or has no value."""
+    values = {(r["joint"], r["kind"]): r[key] for r in report["scenarios"] if r["joint"]}
+    out: dict[str, float | None] = {}
+    for kind in FAULT_KINDS:
         for end, legs in (("front", LEGS[:2]), ("rear", LEGS[2:])):
             for part in JOINT_KINDS:
-                values = [by_key.get((f"{leg}_{part}", kind)) for leg in legs]
-                header.append(f"{kind} {end} {part}")
-                row.append(_cell(statistics.fmean(values)) if None not in values else "-")
-    header.append("mean")
-    row.append(_cell(report["mean_ate"]))
+                out[f"{kind} {end} {part}"] = _mean([values.get((f"{leg}_{part}", kind)) for leg in legs])
+    for kind, name in zip(FAULT_KINDS, MEAN_COLUMNS):
+        out[name] = _mean([v for (_, k), v in values.items() if k == kind] or [None])
+    out[MEAN_COLUMNS[-1]] = _mean(list(values.values()) or [None])
+    return out
+
+
+def _mean(values: list[float | None]) -> float | None:
+    return None if None in values else statistics.fmean(values)
+
+
+def paper_table(report: dict) -> list[str]:
+    """Table III's layout: locked / weakened x front / rear x hip / thigh / calf, left and right averaged."""
+    columns = table_columns(report)
+    header = ["ATE (m/s)", *TABLE_COLUMNS, "mean"]
+    row = [report["variant"], *(_cell(columns[name]) for name in TABLE_COLUMNS), _cell(report["mean_ate"])]
     return ["| " + " | ".join(header) + " |", "|---" * len(header) + "|", "| " + " | ".join(row) + " |"]
 
 
@@ -123,6 +148,40 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def ate_task(frames: int, num_envs: int, terrain: str, seconds: float, seed: int, overrides: list[str] | None,
+             scenarios: list[str] | None) -> tuple[TaskCfg, list[str], list[FaultScenario]]:
+    """The evaluation task of a policy reading `frames` observations, checked, with the scenarios'
+    names (default: DEFAULT_SCENARIOS) and their parsed faults."""
+    cfg = eval_task(frames, num_envs, terrain, seconds, seed, overrides)
+    # start on every row of tiles, not only the first: fewer robots walk off the grid onto its flat border
+    cfg.max_init_level = cfg.terrain.num_levels - 1
+    names = list(scenarios or DEFAULT_SCENARIOS)
+    return cfg, names, [scenario([name], 0.0, cfg) for name in names]
+
+
+def check_eval_options(options: object, where: str) -> dict:
+    """Keyword overrides of evaluate_ate's protocol (EVAL_OPTIONS), checked as evaluate_ate checks
+    them but before any checkpoint exists: on the task of a one-frame policy, the checkpoint's
+    history length being known only once it is trained."""
+    if not isinstance(options, dict):
+        raise ConfigError(f"{where} must map evaluate_ate keywords to values; allowed: {', '.join(EVAL_OPTIONS)}")
+    for key, value in options.items():
+        if key not in EVAL_OPTIONS:
+            raise ConfigError(f"{where}: unknown key {key!r}; allowed: {', '.join(EVAL_OPTIONS)}")
+        kind, noun = EVAL_OPTIONS[key]
+        if isinstance(value, bool) or not isinstance(value, kind) or (
+                kind is list and not all(isinstance(item, str) for item in value)):
+            raise ConfigError(f"{where}.{key}: expected {noun}, got {value!r}")
+    given = TABLE_III_PROTOCOL | options
+    try:
+        parse_command(given["command"])
+        ate_task(1, given["num_envs"], given["terrain"], given["seconds"], given["seed"], given["overrides"],
+                 given["scenarios"])
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return options
+
+
 def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal", command: str = "1.0,0,0",
                  seconds: float = 10.0, scenarios: list[str] | None = None, seed: int = 0,
                  json_out: str | None = None, markdown_out: str | None = None,
@@ -137,11 +196,7 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     truth = tuple(name.strip() for name in true_inputs.split(",") if name.strip())
     layout_policy(ckpt, truth)  # a true input the variant does not estimate fails here, before any simulation
     velocity = parse_command(command)
-    cfg = eval_task(ckpt, num_envs, terrain, seconds, seed, overrides)
-    # start on every row of tiles, not only the first: fewer robots walk off the grid onto its flat border
-    cfg.max_init_level = cfg.terrain.num_levels - 1
-    names = list(scenarios or DEFAULT_SCENARIOS)
-    parsed = [scenario([name], 0.0, cfg) for name in names]
+    cfg, names, parsed = ate_task(history_frames(ckpt), num_envs, terrain, seconds, seed, overrides, scenarios)
     started = time.perf_counter()
     _, blocks = rollout_checkpoint(checkpoint, ckpt, cfg, parsed, velocity, seconds, truth)
     results = [scenario_result(name, faults, arrays) for name, faults, arrays in zip(names, parsed, blocks)]
@@ -153,7 +208,7 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     report = {"checkpoint": checkpoint, "variant": ckpt["variant"], "iteration": ckpt["iter"],
               "mean_ate": statistics.fmean(fault_ates) if fault_ates else None,  # over the fault scenarios
               "protocol": {"num_envs": num_envs, "terrain": terrain, "command": list(velocity), "seconds": seconds,
-                           "seed": seed, "true_inputs": list(truth),
+                           "seed": seed, "overrides": list(overrides or []), "true_inputs": list(truth),
                            "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
               "scenarios": results}
     text = markdown(report)
@@ -163,3 +218,8 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     if md_path:
         write_atomic(md_path, lambda f: f.write(text.encode()))
     return report
+
+
+# evaluate_ate's defaults of the options a sweep may change: the Table III protocol
+TABLE_III_PROTOCOL = {name: p.default for name, p in inspect.signature(evaluate_ate).parameters.items()
+                      if name in EVAL_OPTIONS}

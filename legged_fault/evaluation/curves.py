@@ -1,43 +1,86 @@
 """`legged-fault plot curves`: the learning curves of several runs in one figure (paper Fig. 5):
-linear velocity tracking, terrain level and total reward per iteration, from the runs' tensorboard logs."""
+linear velocity tracking, terrain level and total reward per iteration, from the runs' tensorboard
+logs. With `by_variant`, the runs of one variant (its seeds) make one line, their mean, in a band:
+the 95% interval over them."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import yaml
 from matplotlib.figure import Figure
 
 from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, check_out_path
+from legged_fault.metrics import mean_ci95
 from legged_fault.sweep import METRICS
 from legged_fault.tb_logs import read_scalars
 
 PANELS = {"track_lin_vel": "(a) linear velocity tracking", "terrain_level": "(b) terrain level",
           "mean_reward": "(c) total reward"}
+Scalars = dict[str, tuple[list[int], list[float]]]
 
 
-def curves_figure(runs: dict[str, dict[str, tuple[list[int], list[float]]]]) -> Figure:
-    """One panel per metric, one line (one colour) per run: label -> its scalars."""
+def mean_band(runs: list[Scalars], tag: str) -> tuple[list[int], list[float], list[float]] | None:
+    """The mean of `tag` over the runs that logged it, at each iteration all of them logged, and the
+    95% half-width of each mean (nan for one run); None where no run logged it."""
+    series = [dict(zip(*scalars[tag], strict=True)) for scalars in runs if tag in scalars]
+    if not series:
+        return None
+    iterations = sorted(set.intersection(*(set(s) for s in series)))
+    stats = [mean_ci95([s[it] for s in series]) for it in iterations]
+    return iterations, [mean for mean, _ in stats], [half for _, half in stats]
+
+
+def curves_figure(runs: dict[str, list[Scalars]]) -> Figure:
+    """One panel per metric, one line (one colour) per label: the mean over its runs, in the band of
+    its 95% interval where it has several."""
     fig = Figure(figsize=(13, 4.5), layout="constrained")
     lines = {}  # label -> a line of its colour, for the one legend below the panels
     for ax, (metric, title) in zip(fig.subplots(1, len(PANELS)), PANELS.items()):
-        for k, (label, scalars) in enumerate(runs.items()):
-            if METRICS[metric] in scalars:
-                lines[label], = ax.plot(*scalars[METRICS[metric]], color=f"C{k}")
+        for k, (label, members) in enumerate(runs.items()):
+            band = mean_band(members, METRICS[metric])
+            if band is None:
+                continue
+            iterations, means, halves = band
+            lines[label], = ax.plot(iterations, means, color=f"C{k}")
+            if len(members) > 1:
+                ax.fill_between(iterations, [m - h for m, h in zip(means, halves)],
+                                [m + h for m, h in zip(means, halves)], color=f"C{k}", alpha=0.2, linewidth=0)
         ax.set(title=title, xlabel="iteration")
     fig.legend(list(lines.values()), list(lines), loc="outside lower center", ncols=min(len(lines), 3),
                fontsize="small")
     return fig
 
 
-def plot_curves(run_dirs: list[str], out: str) -> Path:
+def run_variant(run: str) -> str:
+    """The variant a `legged-fault train` run folder trained, from its config.yaml."""
+    config = Path(run) / "config.yaml"
+    variant = (yaml.safe_load(config.read_text()) or {}).get("variant") if config.is_file() else None
+    if not isinstance(variant, str):
+        raise ConfigError(f"run {run!r} has no config.yaml naming its variant: --by-variant groups the runs by it")
+    return variant
+
+
+def group_runs(run_dirs: list[str], by_variant: bool) -> dict[str, list[str]]:
+    """label -> its run folders: each run alone, or the runs of each variant together."""
+    groups: dict[str, list[str]] = {}
+    for run in run_dirs:
+        groups.setdefault(run_variant(run) if by_variant else run, []).append(run)
+    if not by_variant:
+        return groups
+    return {f"{variant} ({len(runs)} run{'s' * (len(runs) > 1)})": runs for variant, runs in groups.items()}
+
+
+def plot_curves(run_dirs: list[str], out: str, by_variant: bool = False) -> Path:
     path = check_out_path("--out", out, (".png",))
-    runs = {run: read_scalars(run) for run in run_dirs}
+    groups = group_runs(run_dirs, by_variant)
+    scalars = {run: read_scalars(run) for run in run_dirs}
     tags = [METRICS[metric] for metric in PANELS]
-    for run, scalars in runs.items():
-        if not any(tag in scalars for tag in tags):
+    for run, logged in scalars.items():
+        if not any(tag in logged for tag in tags):
             raise ConfigError(f"run {run!r} logged none of {', '.join(tags)}")
-    figure = curves_figure(runs)
+    figure = curves_figure({label: [scalars[run] for run in runs] for label, runs in groups.items()})
     write_atomic(path, lambda f: figure.savefig(f, format="png", dpi=120))
-    print(f"plot curves: {len(runs)} runs -> {path}")
+    print(f"plot curves: {len(run_dirs)} runs in {len(groups)} lines -> {path}")
     return path

@@ -31,7 +31,7 @@ from legged_fault.envs.scene import load_robot_spec
 from legged_fault.envs.terrain import Terrain
 from legged_fault.evaluation.protocol import eval_task, rollout_checkpoint, scenario
 from legged_fault.rollout import build_env
-from legged_fault.runners.policy_io import load_policy, read_policy_checkpoint
+from legged_fault.runners.policy_io import history_frames, load_policy, read_policy_checkpoint
 
 VISUAL_GROUP = 1  # the MJCF's visual geoms; the feet (collision spheres) are drawn as well
 MESH_VERTICES = 250_000  # terrain samples in a recording, at most (a few MB)
@@ -189,7 +189,7 @@ def play(checkpoint: str, rerun_out: str | None = None, viewer: bool = False, nu
         check_display()
     ckpt = read_policy_checkpoint(checkpoint)
     velocity = parse_command(command)
-    cfg = eval_task(ckpt, num_envs, terrain, seconds, seed, overrides)
+    cfg = eval_task(history_frames(ckpt), num_envs, terrain, seconds, seed, overrides)
     forced = scenario(faults or ["none"], onset, cfg)
     if viewer:
         env = build_env(cfg, [forced], velocity)

@@ -12,21 +12,22 @@ from legged_fault.config import apply_overrides, check_positive
 from legged_fault.envs.faults import FaultScenario, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from legged_fault.rollout import build_env, joint_ranges, rollout_task, run, split_blocks
-from legged_fault.runners.policy_io import history_frames, load_policy
+from legged_fault.runners.policy_io import load_policy
 
 
-def eval_task(ckpt: dict, num_envs: int, terrain: str, seconds: float, seed: int,
+def eval_task(frames: int, num_envs: int, terrain: str, seconds: float, seed: int,
               overrides: list[str] | None = None) -> TaskCfg:
-    """The training task under evaluation settings: no pushes (the protocols measure tracking under
-    faults), observation noise kept, episodes longer than the run so only falls end one. A robot is
-    down when its trunk touches or it tilts past terminations.max_tilt: a knee on the ground is no
-    fall (the ATE already charges a robot that crawls)."""
+    """The training task under evaluation settings, for a policy that reads `frames` observations
+    (policy_io.history_frames): no pushes (the protocols measure tracking under faults), observation
+    noise kept, episodes longer than the run so only falls end one. A robot is down when its trunk
+    touches or it tilts past terminations.max_tilt: a knee on the ground is no fall (the ATE already
+    charges a robot that crawls)."""
     check_positive("--num-envs", num_envs)
     check_positive("--seconds", seconds)
     cfg = rollout_task(seed, terrain, seconds, num_envs)
     cfg.pushes.enabled = False
     cfg.terminations.knee_contact = False
-    cfg.observations.history_length = history_frames(ckpt)
+    cfg.observations.history_length = frames
     return apply_overrides(cfg, overrides or [])
 
 

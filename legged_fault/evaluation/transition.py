@@ -21,7 +21,7 @@ from legged_fault.envs.commands import parse_command
 from legged_fault.envs.robot import JOINT_NAMES, LEGS
 from legged_fault.evaluation.protocol import eval_task, finite_or_none, rollout_checkpoint, scenario
 from legged_fault.metrics import FAULT_THRESHOLD, detection_latency, fall_step, tracking_error
-from legged_fault.runners.policy_io import read_policy_checkpoint
+from legged_fault.runners.policy_io import history_frames, read_policy_checkpoint
 
 SETTLE = 1.0  # s: the "before" errors skip the start from standing still
 CONTACT_FORCE = 1.0  # N on a foot, as the task counts a contact
@@ -94,7 +94,7 @@ def evaluate_transition(checkpoint: str, out: str, json_out: str | None = None, 
     json_path = check_out_path("--json", json_out, (".json",)) if json_out else None
     ckpt = read_policy_checkpoint(checkpoint)
     velocity = parse_command(command)
-    cfg = eval_task(ckpt, 1, "flat", seconds, seed, overrides)
+    cfg = eval_task(history_frames(ckpt), 1, "flat", seconds, seed, overrides)
     faults = scenario([fault], onset, cfg)
     if not faults.faults:
         raise ConfigError(f"--fault {fault!r}: the transition needs a joint fault, e.g. FR_calf:locked")
@@ -104,7 +104,7 @@ def evaluate_transition(checkpoint: str, out: str, json_out: str | None = None, 
     _, (arrays,) = rollout_checkpoint(checkpoint, ckpt, cfg, [faults], velocity, seconds)
     arrays, fell_at = until_fall(arrays)
     result = {"checkpoint": checkpoint, "variant": ckpt["variant"], "fault": fault, "onset": onset, "seconds": seconds,
-              "command": list(velocity), "fell_at": fell_at} | transition_metrics(arrays, joint, onset)
+              "command": list(velocity), "seed": seed, "fell_at": fell_at} | transition_metrics(arrays, joint, onset)
     figure = transition_figure(arrays, joint, onset, seconds, fell_at, ckpt["variant"])
     write_atomic(png, lambda f: figure.savefig(f, format="png", dpi=120))
     if json_path:

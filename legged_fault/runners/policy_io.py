@@ -19,7 +19,7 @@ class LoadedPolicy:
     def __init__(self, ckpt: dict, obs: TensorDict, device: str = "cpu", true_inputs: tuple[str, ...] = ()):
         self.variant, self.phase = ckpt["variant"], ckpt.get("phase", "rl")
         cfg = ckpt["train_cfg"]
-        role = "student" if self.phase == "student" else "actor"
+        role = policy_role(ckpt)
         model_class, model_cfg = resolve_class(cfg[role])
         self.model = model_class(obs, cfg["obs_groups"], role, 12, **model_cfg).to(device)
         self.model.load_state_dict(ckpt[f"{role}_state_dict"])
@@ -47,6 +47,11 @@ class LoadedPolicy:
         if est.fault_logits is not None:
             out["fault"] = est.fault_prob
         return out
+
+
+def policy_role(ckpt: dict) -> str:
+    """The network that acts: a distilled student (kim's second phase), else the actor."""
+    return "student" if ckpt.get("phase", "rl") == "student" else "actor"
 
 
 def read_policy_checkpoint(path: str, device: str = "cpu") -> dict:
