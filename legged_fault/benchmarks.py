@@ -111,9 +111,9 @@ def bench_sim(num_envs: int = 1024, threads: int = 0, terrain: str = "flat", tri
     nthread = resolve_threads(cfg.threads)
     cfg.threads = nthread
     _progress(f"bench sim: {cfg.num_envs} envs, {nthread} threads, terrain {terrain!r}: building")
-    sim = make_simulator(cfg, make_terrain(terrain, cfg.seed))
+    sim = make_simulator(cfg, make_terrain(terrain, 0))
     n, dec = cfg.num_envs, cfg.decimation
-    rng = np.random.default_rng(cfg.seed)
+    rng = np.random.default_rng(0)
     default = torch.tensor(cfg.robot.default_joint_pos, dtype=torch.float64)
     # actions uniform in [-1, 1] at the usual action scale 0.25 rad: a policy at the start of training
     targets = lambda: default + 0.25 * torch.from_numpy(rng.uniform(-1, 1, (steps, n, 12)))  # noqa: E731
@@ -249,7 +249,7 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
     raw MuJoCo replaying its joint targets on the same envs and threads right after it (collection_ratio)."""
     from legged_fault.envs.locomotion_env import FaultLocomotionEnv
     from legged_fault.runners.runner import FaultRunner, collect
-    from legged_fault.runners.variants import history_length, phases, train_cfg
+    from legged_fault.runners.variants import phases, train_cfg
     from legged_fault.train import load_experiment
 
     if iterations < 1:
@@ -257,8 +257,7 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
     pairs = dict(p.partition("=")[::2] for p in overrides or [])
     cfg = load_experiment(experiment, pairs | {"variant": variant, "task.sim.num_envs": num_envs, "device": device,
                                                "task.terrain.preset": terrain, "task.sim.threads": threads})
-    cfg.task.device = str(check_device(cfg.device))
-    cfg.task.observations.history_length = history_length(variant, cfg.task.observations.history_length)
+    check_device(cfg.device)
     nthread = cfg.task.sim.threads = resolve_threads(cfg.task.sim.threads)
     _progress(f"bench train: {variant}, {num_envs} envs, {nthread} threads, {cfg.device}, "
               f"terrain {terrain!r}: building")

@@ -110,6 +110,13 @@ def _child(node: Any, key: str) -> Any:
     return node[key] if isinstance(node, dict) else getattr(node, key)
 
 
+def lookup(cfg: Any, key: str) -> Any:
+    """The value of a dotted field (`task.sim.num_envs`) of a nested config."""
+    for part in key.split("."):
+        cfg = _child(cfg, part)
+    return cfg
+
+
 def override(cfg: Any, key: str, value: Any) -> None:
     """Set a dotted field (`randomization.foot_friction`) of a nested dataclass config."""
     *path, last = key.split(".")

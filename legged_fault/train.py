@@ -13,7 +13,8 @@ import copy
 import os
 import re
 import subprocess
-from dataclasses import dataclass, field
+from collections.abc import Collection
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import torch
@@ -22,7 +23,7 @@ import yaml
 import legged_fault
 from legged_fault import EXPERIMENTS
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import ConfigError, apply_overrides, field_names, flatten, to_plain
+from legged_fault.config import ConfigError, apply_overrides, field_names, flatten, lookup, override, to_plain
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
@@ -55,7 +56,7 @@ STAGE_KEYS = field_names(StageCfg)
 @dataclass
 class TrainCfg:
     variant: str = "dreamflex"
-    max_iterations: int = 1500  # per phase for `kim`
+    max_iterations: int | None = None  # per phase for `kim`; each experiment file sets its own
     seed: int = 0
     log_dir: str = "runs/dreamflex"
     device: str = "cpu"
@@ -65,8 +66,8 @@ class TrainCfg:
 
     def __post_init__(self) -> None:
         check_variant(self.variant)
-        if self.max_iterations < 1:
-            raise ConfigError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if self.max_iterations is not None and not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ConfigError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
         if not isinstance(self.stages, list):
             raise ConfigError("stages is a list of {folder, max_iterations, set}, set in an experiment file")
         for i, stage in enumerate(self.stages):
@@ -91,11 +92,42 @@ def experiment_path(name: str) -> Path:
     return path
 
 
-def load_experiment(name: str, overrides: dict | None = None) -> TrainCfg:
-    """TrainCfg from an experiment YAML, then `overrides` (dotted keys) on top; validated."""
+# keys the config.yaml of earlier runs holds that this version derives: a resume drops them
+RETIRED_KEYS = ("task.sim.seed",)  # the task's seed, since the task passes it to its simulator
+
+
+def load_experiment(name: str, overrides: dict | None = None, given: Collection[str] | None = None) -> TrainCfg:
+    """TrainCfg from an experiment YAML, then `overrides` (dotted keys) on top; validated, with the
+    task settings a run derives set from their sources (`derived`). `given`, the keys a user set
+    (default: the file's and the overrides'), may hold a derived key only at its derived value."""
+    held = {k: v for k, v in _experiment_overrides(name).items() if k not in RETIRED_KEYS}
     cfg = TrainCfg()
-    apply_overrides(cfg, _experiment_overrides(name) | (overrides or {}))
+    apply_overrides(cfg, held | (overrides or {}))
+    if cfg.max_iterations is None:
+        raise ConfigError(f"experiment {name!r} sets no max_iterations: add `max_iterations: N` to it "
+                          "or pass --max-iterations N")
+    derive(cfg, held.keys() | (overrides or {}).keys() if given is None else given)
     return cfg
+
+
+def derived(cfg: TrainCfg) -> dict[str, str]:
+    """The task settings a training run sets from its own, each key -> the key it comes from."""
+    out = {"task.seed": "seed", "task.device": "device",
+           # the failure curriculum updates once an iteration
+           "task.faults.update_interval": "algorithm.num_steps_per_env"}
+    if history_length(cfg.variant) is not None:
+        out["task.observations.history_length"] = "variant"
+    return out
+
+
+def derive(cfg: TrainCfg, given: Collection[str] = ()) -> None:
+    """Set each derived task setting from its source; one of `given` at another value is a conflict."""
+    for key, source in derived(cfg).items():
+        value = history_length(cfg.variant) if source == "variant" else lookup(cfg, source)
+        if key in given and lookup(cfg, key) != value:
+            raise ConfigError(f"{key} is {lookup(cfg, key)!r} but a training run sets it from {source} "
+                              f"({lookup(cfg, source)!r} gives {value!r}): set {source} instead, or leave {key} out")
+        override(cfg, key, value)
 
 
 def _experiment_overrides(name: str, seen: tuple[Path, ...] = ()) -> dict:
@@ -124,8 +156,13 @@ def stage_cfgs(cfg: TrainCfg) -> list[TrainCfg]:
                               f"the {latest[stage.folder].max_iterations} of its earlier stage")
         own = copy.deepcopy(latest.get(stage.folder, start))
         try:
+            placed = {"max_iterations", "log_dir"} & stage.set.keys()
+            if placed:
+                raise ConfigError(f"{sorted(placed)[0]} is the stage's own (its folder and max_iterations), "
+                                  "not a `set` key")
             apply_overrides(own, stage.set | {"max_iterations": stage.max_iterations,
                                               "log_dir": str(Path(cfg.log_dir) / stage.folder)})
+            derive(own, stage.set.keys())
         except ConfigError as exc:
             raise ConfigError(f"stages: {stage.folder}: {exc}") from None
         if own.stages:
@@ -194,7 +231,8 @@ def resume_cfg(folder: str, overrides: dict, more: int | None = None) -> TrainCf
     config = Path(folder) / "config.yaml"
     if not config.is_file():
         raise ConfigError(f"nothing to resume: {folder} has no config.yaml (the run folder of `legged-fault train`)")
-    cfg = load_experiment(str(config), overrides | {"log_dir": str(folder)})
+    # the run's settings, not the user's: derived ones follow their sources' overrides
+    cfg = load_experiment(str(config), overrides | {"log_dir": str(folder)}, given=overrides.keys())
     if more is not None:
         cfg.max_iterations = max(trained(d) for d in phase_dirs(cfg).values()) + more
     return cfg
@@ -274,11 +312,8 @@ def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
     if resume and _iterations(found[names[-1]]) >= cfg.max_iterations:
         raise ConfigError(f"{log_dir} has trained its {cfg.max_iterations} iterations: "
                           "pass --max-iterations K to train K more")
-    cfg.task.device, cfg.task.seed = device, cfg.seed + rank  # each rank steps its own envs
-    cfg.task.faults.update_interval = cfg.algorithm.num_steps_per_env  # the failure curriculum: once an iteration
-    cfg.task.observations.history_length = history_length(cfg.variant, cfg.task.observations.history_length)
     torch.manual_seed(cfg.seed + rank)
-    env = FaultLocomotionEnv(cfg.task)
+    env = FaultLocomotionEnv(replace(cfg.task, device=device, seed=cfg.seed + rank))  # each rank its own envs
     if cfg.algorithm.mirror_augmentation:
         env.mirror  # noqa: B018 (a term without a mirror fails here, before any training)
     if resume:  # another variant or observation layout is refused before the run folder changes

@@ -91,6 +91,10 @@ def test_a_staged_run_trains_its_stages_then_learns_from_the_last_and_resumes_wh
      r"teacher '.*/teach/model_5.pt' is neither a file nor the last checkpoint of a stage "
      r"\(.*/teach/model_1.pt, .*/teach/model_2.pt\)"),
     ({"extends": "staged.yaml"}, "extends itself"),
+    ({"stages": [{"folder": "teach", "max_iterations": 2, "set": {"max_iterations": 5}}]},
+     "stages: teach: max_iterations is the stage's own"),
+    ({"stages": [{"folder": "teach", "max_iterations": 2, "set": {"task.seed": 9}}]},
+     "stages: teach: task.seed is 9 but a training run sets it from seed"),
 ])
 def test_bad_stages_fail_in_one_line_before_any_training(tmp_path, capsys, changes, pattern):
     path = write_experiment(tmp_path, **changes)

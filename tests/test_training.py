@@ -19,8 +19,8 @@ from legged_fault.runners.estimator_ppo import NEXT_OBS, EstimatorPPO, fault_met
 from legged_fault.runners.mirror import MirrorPPO
 from legged_fault.runners.policy_io import load_policy
 from legged_fault.runners.runner import FaultRunner, collect
-from legged_fault.runners.variants import VARIANTS, AlgorithmCfg, history_length, phases, train_cfg
-from legged_fault.train import TrainCfg, checkpoints, load_experiment, train
+from legged_fault.runners.variants import VARIANTS, AlgorithmCfg, phases, train_cfg
+from legged_fault.train import TrainCfg, checkpoints, load_experiment, resume_cfg, train
 
 SMALL = {
     "task.sim.num_envs": 16, "task.sim.threads": 1, "task.terrain.preset": "flat", "max_iterations": 2,
@@ -34,8 +34,6 @@ def small_cfg(tmp_path, variant: str = "dreamflex", **extra) -> TrainCfg:
 
 
 def make_runner(cfg: TrainCfg, phase: str = "rl", log_dir=None) -> FaultRunner:
-    cfg.task.observations.history_length = history_length(cfg.variant, cfg.task.observations.history_length)
-    cfg.task.faults.update_interval = cfg.algorithm.num_steps_per_env
     env = FaultLocomotionEnv(cfg.task)
     return FaultRunner(env, train_cfg(cfg.variant, cfg.algorithm, phase), log_dir, "cpu", cfg.variant, phase)
 
@@ -390,11 +388,43 @@ def test_loaded_checkpoint_acts_deterministically(tmp_path):
     (["--set", "algorithm.ppo.schedule=adaptiv"], ["algorithm.ppo.schedule", "adaptive, fixed"]),
     (["--set", "algorithm.num_steps_per_env=0"], ["algorithm.num_steps_per_env", "> 0"]),
     (["--set", "algorithm.estimator.latent_dim=0"], ["algorithm.estimator.latent_dim", "> 0"]),
+    (["--seed", "3", "--set", "task.seed=4"], ["task.seed is 4", "from seed (3"]),
+    (["--set", "task.device=cuda"], ["task.device", "from device"]),
+    (["--set", "task.faults.update_interval=48"], ["task.faults.update_interval", "algorithm.num_steps_per_env"]),
+    (["--variant", "ftnet", "--set", "task.observations.history_length=6"],
+     ["task.observations.history_length is 6", "from variant ('ftnet' gives 50)"]),
+    (["--set", "task.sim.seed=1"], ["unknown config key 'task.sim.seed'"]),
 ])
 def test_train_rejects_bad_input_in_one_line(capsys, argv, words):
     assert cli.main(["train", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+
+
+def test_a_run_derives_its_task_settings_from_its_own(tmp_path):
+    cfg = small_cfg(tmp_path, "ftnet", seed=5, **{"algorithm.num_steps_per_env": 6})
+    assert (cfg.task.seed, cfg.task.device, cfg.task.faults.update_interval) == (5, "cpu", 6)
+    assert cfg.task.observations.history_length == 50  # the variant's, in one place
+    assert small_cfg(tmp_path, seed=5, **{"task.seed": 5}).task.seed == 5  # the derived value itself is no conflict
+    assert small_cfg(tmp_path, **{"task.observations.history_length": 7}).task.observations.history_length == 7
+
+
+def test_a_resume_derives_the_task_settings_from_the_changed_sources(tmp_path):
+    folder = str(tmp_path / "run")
+    train(small_cfg(tmp_path, **{"log_dir": folder, "max_iterations": 1}))
+    cfg = resume_cfg(folder, {"seed": "7", "algorithm.num_steps_per_env": "4"}, more=1)
+    assert (cfg.task.seed, cfg.task.faults.update_interval) == (7, 4)
+    (tmp_path / "old.yaml").write_text(Path(folder, "config.yaml").read_text()
+                                       .replace("  sim:\n", "  sim:\n    seed: 0\n", 1))  # an earlier version's
+    assert load_experiment(str(tmp_path / "old.yaml"), given=()).task.sim.num_envs == 16
+
+
+def test_every_experiment_sets_its_own_iteration_count(tmp_path):
+    (tmp_path / "bare.yaml").write_text("variant: dreamflex\n")
+    with pytest.raises(ConfigError, match="experiment '.*bare.yaml' sets no max_iterations"):
+        load_experiment(str(tmp_path / "bare.yaml"))
+    assert load_experiment(str(tmp_path / "bare.yaml"), {"max_iterations": 3}).max_iterations == 3
+    assert TrainCfg().max_iterations is None  # no default that an experiment could silently inherit
 
 
 def _free_port() -> int:
@@ -408,7 +438,7 @@ def _gloo_worker(rank: int, world: int, port: int, folder: str) -> None:
                       MASTER_PORT=str(port))
     torch.set_num_threads(1)
     cfg = load_experiment("cpu", SMALL | {"log_dir": folder, "seed": 0})
-    cfg.task.seed = rank  # each rank its own envs
+    cfg.task.seed = rank  # each rank its own envs, as train() builds them
     runner = make_runner(cfg, log_dir=folder if rank == 0 else None)
     runner.learn(2)
     torch.save(runner.alg.get_policy().state_dict(), os.path.join(folder, f"rank{rank}.pt"))

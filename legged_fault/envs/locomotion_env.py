@@ -98,9 +98,8 @@ class FaultLocomotionEnv(VecEnv):
     def __init__(self, cfg: TaskCfg):
         self.cfg = cfg
         self.device = check_device(cfg.device)
-        cfg.sim.seed = cfg.seed
         self.terrain = Terrain(cfg.terrain)
-        self.sim = make_simulator(cfg.sim, self.terrain, pin_memory=self.device.type == "cuda")
+        self.sim = make_simulator(cfg.sim, self.terrain, cfg.seed, pin_memory=self.device.type == "cuda")
         self.num_envs, self.num_actions = self.sim.num_envs, 12
         self.dt = self.sim.dt
         self.max_episode_length = int(round(cfg.episode_length / self.dt))

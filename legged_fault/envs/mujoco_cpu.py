@@ -41,7 +41,7 @@ def _np(x: torch.Tensor) -> np.ndarray:
 
 
 class MujocoCpuSimulator(Simulator):
-    def __init__(self, cfg: SimCfg, terrain=None, pin_memory: bool = False):
+    def __init__(self, cfg: SimCfg, terrain=None, seed: int = 0, pin_memory: bool = False):
         self.cfg = cfg
         self.model = build_model(cfg.robot, cfg.contact, terrain, cfg.timestep)
         self.num_envs = cfg.num_envs
@@ -53,7 +53,7 @@ class MujocoCpuSimulator(Simulator):
         # before qpos/qvel: foot positions, velocities, contact forces and torques all refer to
         # that one instant, so the reward terms built from them are coherent.
         self.batch = mjbatch.Batch(self.model, cfg.num_envs, nthread=cfg.threads)
-        self._rng = np.random.default_rng(cfg.seed)
+        self._rng = np.random.default_rng(seed)
         m = self.model
 
         self._qpos = self.batch.bind("qpos")

@@ -79,7 +79,6 @@ class SimCfg:
     threads: int = 0  # 0: every CPU core
     decimation: int = 4  # physics steps per policy step: 200 Hz PD under a 50 Hz policy
     timestep: float = 0.005
-    seed: int = 0
     # Torque-speed envelope (DC-motor style, tau_max = limit (1 - qdot / v_max)): off, as in the paper.
     torque_speed_envelope: bool = False
     # An env whose joint or base speed passes this (rad/s, m/s) is reported unstable.
@@ -242,8 +241,9 @@ class Simulator(ABC):
         return self.qvel[:, 3:6]
 
 
-def make_simulator(cfg: SimCfg, terrain=None, pin_memory: bool = False) -> Simulator:
-    """Build the backend `cfg.backend` on a terrain (default: a flat plane); `pin_memory` keeps a
-    host backend's packed state page-locked, for a task on a CUDA device (faster copies there)."""
+def make_simulator(cfg: SimCfg, terrain=None, seed: int = 0, pin_memory: bool = False) -> Simulator:
+    """Build the backend `cfg.backend` on a terrain (default: a flat plane); `seed` seeds its physical
+    variation (the task passes its own); `pin_memory` keeps a host backend's packed state
+    page-locked, for a task on a CUDA device (faster copies there)."""
     module, name = BACKENDS[cfg.backend].split(":")
-    return getattr(importlib.import_module(module), name)(cfg, terrain, pin_memory)
+    return getattr(importlib.import_module(module), name)(cfg, terrain, seed, pin_memory)

@@ -130,8 +130,9 @@ def phases(variant: str) -> tuple[str, ...]:
     return ("teacher", "student") if variant == "kim" else ("rl",)
 
 
-def history_length(variant: str, default: int) -> int:
-    return FTNET_HISTORY if variant == "ftnet" else default
+def history_length(variant: str) -> int | None:
+    """The observation frames a variant fixes (ftnet's adaptor reads 50); None: the task's own."""
+    return FTNET_HISTORY if variant == "ftnet" else None
 
 
 def _mlp(cfg: ModelCfg, hidden: tuple[int, ...], stochastic: bool, init_std: float | None = None) -> dict:
