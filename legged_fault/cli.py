@@ -93,7 +93,8 @@ def _eval_ate(args: argparse.Namespace) -> None:
 
     evaluate_ate(args.checkpoint, num_envs=args.num_envs, terrain=args.terrain, command=args.command,
                  seconds=args.seconds, scenarios=args.scenario, seed=args.seed, json_out=args.json,
-                 markdown_out=args.markdown, overrides=_task_overrides(args), true_inputs=args.true_inputs)
+                 markdown_out=args.markdown, overrides=_task_overrides(args), true_inputs=args.true_inputs,
+                 onset=args.fault_onset)
 
 
 def _eval_transition(args: argparse.Namespace) -> None:
@@ -218,6 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     ea.add_argument("--seconds", type=float, default=10.0, help="simulated time per scenario (default 10)")
     ea.add_argument("--scenario", action="append", metavar="SPEC",
                     help=f"{fault_help}; repeat for several (default: none and each joint locked and weakened)")
+    ea.add_argument("--fault-onset", type=float, default=0.0, metavar="SECONDS",
+                    help="when the faults set in (default 0: from the start, as the paper measures)")
     ea.add_argument("--seed", type=int, default=0)
     ea.add_argument("--threads", type=int, help="simulator threads (default 0: every core)")
     ea.add_argument("--json", metavar="FILE.json")

@@ -14,13 +14,15 @@ from torch.utils.tensorboard import SummaryWriter
 from legged_fault import cli
 from legged_fault.config import ConfigError
 from legged_fault.envs.faults import parse_scenario
+from legged_fault.envs.robot import JOINT_NAMES
 from legged_fault.envs.terrain import TerrainCfg
-from legged_fault.evaluation.ate import DEFAULT_SCENARIOS
+from legged_fault.evaluation.ate import DEFAULT_SCENARIOS, ate_task
 from legged_fault.evaluation.curves import group_runs, mean_band
+from legged_fault.evaluation.protocol import rollout_checkpoint
 from legged_fault.evaluation.transition import transition_metrics, until_fall
 from legged_fault.metrics import mean_ci95
 from legged_fault.rollout import build_env, joint_ranges
-from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
+from legged_fault.runners.policy_io import history_frames, layout_policy, read_policy_checkpoint
 from legged_fault.tb_logs import read_scalars
 from tests.task_helpers import task_cfg
 
@@ -96,6 +98,27 @@ def test_ate_with_the_true_fault_vector_fed_to_the_policy(tmp_path, tiny_checkpo
     assert report["protocol"]["true_inputs"] == ["fault"]
     assert "the policy fed the true fault instead of its estimates" in capsys.readouterr().out
     assert 0 <= report["scenarios"][0]["fault_f1"] <= 1  # the scores stay the estimator's
+
+
+def test_the_faults_set_in_mid_walk_with_the_onset(tmp_path, tiny_checkpoint):
+    ckpt = read_policy_checkpoint(str(tiny_checkpoint))
+    cfg, _, parsed = ate_task(history_frames(ckpt), 3, "flat", 0.4, 0, ["sim.threads=1", "observations.noise=false"],
+                              ["none", "RR_thigh:weakened"], onset=0.2)
+    _, (healthy, limp) = rollout_checkpoint(str(tiny_checkpoint), ckpt, cfg, parsed, (1.0, 0.0, 0.0), 0.4)
+    before = healthy["time"] < 0.2 + 0.01  # the steps up to the onset (0.02 s each)
+    thigh = JOINT_NAMES.index("RR_thigh")
+    assert not limp["fault"][before].any() and limp["fault"][~before][:, :, thigh].all()
+    # the same walk until then (up to float32 rounding of the batched policy), no thigh torque after
+    np.testing.assert_allclose(healthy["joint_pos"][before], limp["joint_pos"][before], rtol=0, atol=1e-5)
+    after = healthy["time"] > 0.2 + 0.03  # a fault sets in as a step ends: its physics from the next step on
+    assert np.abs(healthy["joint_torque"][after][:, :, thigh]).mean() > 0.1
+    assert np.abs(limp["joint_torque"][after][:, :, thigh]).max() < 1e-6
+    out = tmp_path / "ate.json"
+    assert cli.main(["eval", "ate", "--checkpoint", str(tiny_checkpoint), "--num-envs", "2", "--seconds", "0.2",
+                     "--scenario", "FL_calf:weakened", "--fault-onset", "0.1", "--json", str(out), *ONE_THREAD,
+                     "--terrain", "flat"]) == 0
+    report = json.loads(out.read_text())
+    assert report["protocol"]["onset"] == 0.1 and "the onset at 0.1 s" in report["protocol"]["fault_window"]
 
 
 @pytest.mark.parametrize("variant, names, words", [
@@ -217,6 +240,7 @@ def corrupt_checkpoint(tmp_path):
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--terrain", "moon"], ["moon", "fractal"]),
     (["eval", "ate"], ["--checkpoint", "{ckpt}", "--true-inputs", "speed"], ["'speed'", "lin_vel, fault"]),
     (["eval", "transition"], ["--checkpoint", "{corrupt}", "--out", "{tmp}/t.png"], ["cannot load checkpoint"]),
+    (["eval", "ate"], ["--checkpoint", "{ckpt}", "--fault-onset", "10"], ["--fault-onset 10.0 s", "--seconds 10"]),
     (["eval", "transition"], ["--checkpoint", "{ckpt}", "--out", "{tmp}/t.png", "--fault", "none"],
      ["needs a joint fault"]),
     (["eval", "transition"], ["--checkpoint", "{ckpt}", "--out", "{tmp}/t.png", "--onset", "9"],

@@ -11,8 +11,8 @@ variation (training's randomisation), and the same seed gives the same table.
 Per scenario, over envs (mean and 95% interval): the ATE (metrics.absolute_tracking_error: a fallen
 robot counts |c| from its fall on), the ATE while up (metrics.ate_alive: each robot's steps before
 its fall, over the robots up for at least one step), the survival rate, and over the last 90% of
-the run (the last 9 s of 10) while the env is up: fault-vector F1, exact-match rate and
-false-positive rate of the estimate (variants that estimate f_t).
+the run (the last 9 s of 10; with `--fault-onset`, from the onset if later) while the env is up:
+fault-vector F1, exact-match rate and false-positive rate of the estimate (variants that estimate f_t).
 """
 
 from __future__ import annotations
@@ -55,6 +55,7 @@ MEAN_COLUMNS = ("locked mean", "weakened mean", "mean")  # table_columns' means 
 EVAL_OPTIONS = {"num_envs": (int, "an integer"), "terrain": (str, "a terrain preset"),
                 "command": (str, "vx,vy,yaw"), "seconds": ((int, float), "a number"),
                 "scenarios": (list, "a list of scenario specs"), "seed": (int, "an integer"),
+                "onset": ((int, float), "a number of seconds"),
                 "overrides": (list, "a list of KEY=VALUE TaskCfg overrides")}
 
 
@@ -80,7 +81,7 @@ def scenario_result(name: str, faults: FaultScenario, arrays: dict[str, np.ndarr
     result["survival"] = survival_rate(done)
     scores: dict[str, torch.Tensor] = {}
     if "fault_estimate" in trace:
-        settle = SETTLE_FRACTION * float(trace["time"][-1])
+        settle = max(SETTLE_FRACTION * float(trace["time"][-1]), faults.onset)  # after a mid-walk onset too
         window = ((trace["time"] > settle)[:, None] & alive(done)).T  # (N, T): after start-up, while up
         prob, truth = trace["fault_estimate"].transpose(0, 1), trace["fault"].transpose(0, 1)  # (N, T, 12)
         scores = fault_metrics(prob, truth, window) | {"false_positive_rate": false_positive_rate(prob, truth, window)}
@@ -142,6 +143,8 @@ def markdown(report: dict) -> str:
     title = (f"ATE of {report['checkpoint']} ({report['variant']}, iteration {report['iteration']}): "
              f"{p['num_envs']} envs, terrain {p['terrain']}, command {p['command']}, {p['seconds']} s; "
              "mean +- 95% interval over envs")
+    if p.get("onset"):
+        title += f"; the faults set in at {p['onset']} s"
     if p["true_inputs"]:
         title += f"; the policy fed the true {', '.join(p['true_inputs'])} instead of its estimates"
     lines = [title, "", *paper_table(report), "", *scenario_table(report["scenarios"])]
@@ -149,14 +152,16 @@ def markdown(report: dict) -> str:
 
 
 def ate_task(frames: int, num_envs: int, terrain: str, seconds: float, seed: int, overrides: list[str] | None,
-             scenarios: list[str] | None) -> tuple[TaskCfg, list[str], list[FaultScenario]]:
+             scenarios: list[str] | None, onset: float = 0.0) -> tuple[TaskCfg, list[str], list[FaultScenario]]:
     """The evaluation task of a policy reading `frames` observations, checked, with the scenarios'
-    names (default: DEFAULT_SCENARIOS) and their parsed faults."""
+    names (default: DEFAULT_SCENARIOS) and their parsed faults, which set in `onset` s into the run."""
+    if not 0 <= onset < seconds:
+        raise ConfigError(f"--fault-onset {onset} s must be >= 0 and before the end of the run (--seconds {seconds})")
     cfg = eval_task(frames, num_envs, terrain, seconds, seed, overrides)
     # start on every row of tiles, not only the first: fewer robots walk off the grid onto its flat border
     cfg.max_init_level = cfg.terrain.num_levels - 1
     names = list(scenarios or DEFAULT_SCENARIOS)
-    return cfg, names, [scenario([name], 0.0, cfg) for name in names]
+    return cfg, names, [scenario([name], onset, cfg) for name in names]
 
 
 def check_eval_options(options: object, where: str) -> dict:
@@ -176,7 +181,7 @@ def check_eval_options(options: object, where: str) -> dict:
     try:
         parse_command(given["command"])
         ate_task(1, given["num_envs"], given["terrain"], given["seconds"], given["seed"], given["overrides"],
-                 given["scenarios"])
+                 given["scenarios"], given["onset"])
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
     return options
@@ -185,8 +190,9 @@ def check_eval_options(options: object, where: str) -> dict:
 def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal", command: str = "1.0,0,0",
                  seconds: float = 10.0, scenarios: list[str] | None = None, seed: int = 0,
                  json_out: str | None = None, markdown_out: str | None = None,
-                 overrides: list[str] | None = None, true_inputs: str = "") -> dict:
+                 overrides: list[str] | None = None, true_inputs: str = "", onset: float = 0.0) -> dict:
     """Check every input, run each scenario, print the tables and write the files atomically.
+    `onset` > 0 s has each fault set in mid-walk (the paper's protocol: 0, faulty from the start).
     `true_inputs` ("lin_vel", "fault" or both, comma-separated) feeds the policy those true values
     instead of its estimator's, which tells the estimator's share of the error from the policy's;
     the fault-estimate scores stay the estimator's."""
@@ -196,7 +202,7 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     truth = tuple(name.strip() for name in true_inputs.split(",") if name.strip())
     layout_policy(ckpt, truth)  # a true input the variant does not estimate fails here, before any simulation
     velocity = parse_command(command)
-    cfg, names, parsed = ate_task(history_frames(ckpt), num_envs, terrain, seconds, seed, overrides, scenarios)
+    cfg, names, parsed = ate_task(history_frames(ckpt), num_envs, terrain, seconds, seed, overrides, scenarios, onset)
     started = time.perf_counter()
     _, blocks = rollout_checkpoint(checkpoint, ckpt, cfg, parsed, velocity, seconds, truth)
     results = [scenario_result(name, faults, arrays) for name, faults, arrays in zip(names, parsed, blocks)]
@@ -208,8 +214,9 @@ def evaluate_ate(checkpoint: str, num_envs: int = 100, terrain: str = "fractal",
     report = {"checkpoint": checkpoint, "variant": ckpt["variant"], "iteration": ckpt["iter"],
               "mean_ate": statistics.fmean(fault_ates) if fault_ates else None,  # over the fault scenarios
               "protocol": {"num_envs": num_envs, "terrain": terrain, "command": list(velocity), "seconds": seconds,
-                           "seed": seed, "overrides": list(overrides or []), "true_inputs": list(truth),
-                           "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"},
+                           "seed": seed, "onset": onset, "overrides": list(overrides or []), "true_inputs": list(truth),
+                           "fault_window": f"after the first {SETTLE_FRACTION:.0%} of the run"
+                                           + (f" and the onset at {onset} s" if onset else "")},
               "scenarios": results}
     text = markdown(report)
     print(text, end="")
