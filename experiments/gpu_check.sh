@@ -101,7 +101,7 @@ import sys
 import torch
 import torch.distributed as dist
 
-from legged_fault.train import main
+from legged_fault.cli import main
 
 backend = sys.argv[1]
 dist.init_process_group(backend)
@@ -110,7 +110,7 @@ x = torch.full((4,), float(dist.get_rank() + 1), device=device)
 dist.all_reduce(x)
 ok = bool((x == sum(range(1, dist.get_world_size() + 1))).all())
 print(json.dumps({"backend": backend, "world_size": dist.get_world_size(), "all_reduce_ok": ok}), flush=True)
-rc = main(sys.argv[2:])
+rc = main(["train", *sys.argv[2:]])
 dist.destroy_process_group()
 sys.exit(rc or not ok)
 EOF
