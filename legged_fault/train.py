@@ -92,15 +92,24 @@ def experiment_path(name: str) -> Path:
     return path
 
 
-# keys the config.yaml of earlier runs holds that this version derives: a resume drops them
-RETIRED_KEYS = ("task.sim.seed",)  # the task's seed, since the task passes it to its simulator
+# keys the config.yaml of earlier runs may hold that this version has not, each with the value this
+# version always runs (None: derived, any value): a resume drops one at that value and refuses another
+RETIRED_KEYS = {
+    "task.sim.seed": None,  # the task's seed, since the task passes it to its simulator
+    "task.straight_commands_climb": True,  # holding straight-ahead episodes off the terrain levels
+}
 
 
 def load_experiment(name: str, overrides: dict | None = None, given: Collection[str] | None = None) -> TrainCfg:
     """TrainCfg from an experiment YAML, then `overrides` (dotted keys) on top; validated, with the
     task settings a run derives set from their sources (`derived`). `given`, the keys a user set
     (default: the file's and the overrides'), may hold a derived key only at its derived value."""
-    held = {k: v for k, v in _experiment_overrides(name).items() if k not in RETIRED_KEYS}
+    held = _experiment_overrides(name)
+    for key in RETIRED_KEYS.keys() & held.keys():
+        value = held.pop(key)
+        if RETIRED_KEYS[key] is not None and value != RETIRED_KEYS[key]:
+            raise ConfigError(f"{name} sets {key}={value}, a setting this version no longer has (it always runs "
+                              f"{RETIRED_KEYS[key]}): train it with the code of its version.txt")
     cfg = TrainCfg()
     apply_overrides(cfg, held | (overrides or {}))
     if cfg.max_iterations is None:

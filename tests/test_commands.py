@@ -34,18 +34,6 @@ def test_forward_share_walks_straight_ahead_that_share_of_the_time():
     assert straight(draw(CommandCfg(forward_share=1.0))).all()
 
 
-def test_went_straight_marks_the_envs_given_a_straight_command_until_cleared():
-    commands = VelocityCommands(CommandCfg(forward_share=0.5), 400, torch.device("cpu"),
-                                torch.Generator().manual_seed(0))
-    commands.resample(torch.arange(400))
-    first = commands.went_straight.clone()
-    assert torch.equal(first, straight(commands.command))
-    commands.resample(torch.arange(400))  # a timer's resample adds to the marks, it does not replace them
-    assert torch.equal(commands.went_straight, first | straight(commands.command))
-    assert commands.went_straight.sum() > first.sum()
-    assert not VelocityCommands(CommandCfg(), 4, torch.device("cpu"), torch.Generator()).went_straight.any()
-
-
 def test_forward_share_zero_draws_as_before():
     """Share 0 takes one uniform triple per env and nothing more from the generator (seeded runs keep
     their sequence of commands, faults and pushes)."""

@@ -270,18 +270,6 @@ def test_terrain_levels_by_fault_spawn_a_faulty_episode_on_its_own_level():
     assert env.curriculum.levels.tolist() == [2, 1] and env.curriculum.kept.tolist() == [[2, 2], [1, 1]]
 
 
-@pytest.mark.parametrize("climb, levels", [(True, [1, 1]), (False, [0, 1])])
-def test_straight_commands_climb_false_keeps_a_straight_episode_on_its_level(climb, levels):
-    terrain = TerrainCfg(preset="rough", num_columns=1, num_levels=4, tile_size=4.0, platform_size=1.0, border=1.0)
-    env = FaultLocomotionEnv(task_cfg(2, terrain=terrain, straight_commands_climb=climb))
-    env.step(torch.zeros(2, 12))
-    env.commands.went_straight[:] = torch.tensor([True, False])  # env 0's episode had a straight command
-    env.base_pos[:, :2] = env.spawn_xy + torch.tensor([3.0, 0.0])  # both walked 3 m, over half a tile
-    env.reset_envs(torch.arange(2))
-    assert env.curriculum.levels.tolist() == levels
-    assert not env.commands.went_straight.any()  # cleared for the new episodes (the box draws no straight ones)
-
-
 def test_task_kinematics_match_mujoco_and_the_scan_reads_the_terrain_under_the_turned_grid():
     """Body-frame velocity, gravity and feet against MuJoCo's own rotation; the scan against a direct
     lookup of the sample nearest every point of the yaw-turned 17 x 11 grid around the trunk."""

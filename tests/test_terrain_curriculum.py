@@ -45,14 +45,6 @@ def test_long_walk_promotes_short_walk_demotes(terrain):
     assert curriculum.origins(ids[:1])[0, 1] - before[0, 1] == pytest.approx(terrain.tile_size)  # one row up
 
 
-def test_may_climb_false_holds_a_long_walk_on_its_level_but_not_a_short_one(terrain):
-    curriculum = TerrainCurriculum(terrain, num_envs=3)
-    curriculum.level[:] = 4
-    walked, commanded = torch.tensor([2.5, 2.5, 0.5]), torch.tensor([10.0, 10.0, 10.0])
-    curriculum.update(torch.arange(3), walked, commanded, may_climb=torch.tensor([True, False, False]))
-    assert curriculum.levels.tolist() == [5, 4, 3]
-
-
 def test_promotion_past_the_top_gives_a_random_level(terrain):
     curriculum = TerrainCurriculum(terrain, num_envs=200, seed=0)
     curriculum.level[:] = 9

@@ -414,9 +414,15 @@ def test_a_resume_derives_the_task_settings_from_the_changed_sources(tmp_path):
     train(small_cfg(tmp_path, **{"log_dir": folder, "max_iterations": 1}))
     cfg = resume_cfg(folder, {"seed": "7", "algorithm.num_steps_per_env": "4"}, more=1)
     assert (cfg.task.seed, cfg.task.faults.update_interval) == (7, 4)
-    (tmp_path / "old.yaml").write_text(Path(folder, "config.yaml").read_text()
-                                       .replace("  sim:\n", "  sim:\n    seed: 0\n", 1))  # an earlier version's
-    assert load_experiment(str(tmp_path / "old.yaml"), given=()).task.sim.num_envs == 16
+    held = Path(folder, "config.yaml").read_text()
+    for value, kept in (("true", True), ("false", False)):  # an earlier version's config.yaml, two retired keys
+        (tmp_path / "old.yaml").write_text(held.replace("  sim:\n", "  sim:\n    seed: 3\n", 1)
+                                           .replace("task:\n", f"task:\n  straight_commands_climb: {value}\n", 1))
+        if kept:  # at the value this version always runs, or derived (the simulator's seed): dropped
+            assert load_experiment(str(tmp_path / "old.yaml"), given=()).task.sim.num_envs == 16
+        else:  # at another: a resume could not reproduce it
+            with pytest.raises(ConfigError, match="straight_commands_climb=False, a setting this version no longer"):
+                load_experiment(str(tmp_path / "old.yaml"), given=())
 
 
 def test_every_experiment_sets_its_own_iteration_count(tmp_path):

@@ -49,8 +49,6 @@ class VelocityCommands:
         self.command = torch.zeros(num_envs, 3, device=device)
         self.fixed: torch.Tensor | None = None
         self._timer = torch.zeros(num_envs, device=device)
-        # which envs drew a straight-ahead command (forward_share) since the env cleared it at a reset
-        self.went_straight = torch.zeros(num_envs, dtype=torch.bool, device=device)
         self._gen = generator
 
     def fix(self, command: tuple[float, float, float] | None) -> None:
@@ -77,7 +75,6 @@ class VelocityCommands:
             forward = torch.rand(n, device=self.command.device, generator=self._gen) < self.cfg.forward_share
             cmd[forward, 0] = self.cfg.lin_vel_x[1] * u[forward, 0]
             cmd[forward, 1:] = 0.0
-            self.went_straight[env_ids[forward]] = True
         slow = cmd[:, :2].norm(dim=1) < self.cfg.min_lin_speed
         cmd[slow, :2] = 0.0
         self.command[env_ids] = cmd

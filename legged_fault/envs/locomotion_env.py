@@ -73,10 +73,6 @@ class TaskCfg:
     max_init_level: int = 0
     # beyond the paper: faulty episodes climb terrain levels of their own (envs/terrain_curriculum.py)
     terrain_levels_by_fault: bool = False
-    # false: an episode given a straight-ahead command (commands.forward_share) earns no terrain level
-    # (a short walk still loses one), since it walks the 4 m far more easily than a turning one; with
-    # forward_share 0.5 that holds the curriculum well below the box's pace (docs/lab_notebook/cpu_runs.md)
-    straight_commands_climb: bool = True
     auto_reset: bool = True  # reset finished envs inside step (rsl-rl); the gymnasium adapter resets itself
     sim: SimCfg = field(default_factory=task_sim)
     terrain: TerrainCfg = field(default_factory=TerrainCfg)
@@ -358,15 +354,13 @@ class FaultLocomotionEnv(VecEnv):
             walked = (self.base_pos[env_ids, :2] - self.spawn_xy[env_ids]).norm(dim=1)
             commanded = self.commands.command[env_ids, :2].norm(dim=1) * self.episode_length_buf[env_ids] * self.dt
             if not self.terrain.is_flat:
-                may_climb = None if self.cfg.straight_commands_climb else ~self.commands.went_straight[env_ids]
-                self.curriculum.update(env_ids, walked, commanded, may_climb)
+                self.curriculum.update(env_ids, walked, commanded)
             fell = self.episode_length_buf[env_ids] < self.max_episode_length  # ended before its time-out
             task = self.episode_sums[env_ids][:, self._task_terms].sum(1)
             score = task / (self.task_reward_max * self.max_episode_length)
             self.faults.curriculum.record(self.faults.kind[env_ids], fell, score, self.faults.drawn_level[env_ids])
         # the faults are drawn before the spawn is placed, so that they can pick its terrain level
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
-        self.commands.went_straight[env_ids] = False
         self.commands.resample(env_ids)
         self.pushes.reset(env_ids)  # the simulator takes the forces with the next step's targets
         self.faults.sample(env_ids)

@@ -2,8 +2,7 @@
 
 At each reset an env moves up a level if it walked more than half a tile, down if it covered less
 than half its commanded distance; an env promoted past the top level gets a random level, so the
-best robots keep revisiting the whole range instead of piling up on the last row. The env may hold
-an episode back from promotion (`TaskCfg.straight_commands_climb`).
+best robots keep revisiting the whole range instead of piling up on the last row.
 
 Beyond the paper, `by_fault` keeps two levels per env, one climbed by its healthy episodes and one
 by its faulty ones: without it a faulty episode starts where the env's healthy walking has brought
@@ -72,16 +71,12 @@ class TerrainCurriculum:
             return self._tile_origin[self.level, self.column]
         return self._tile_origin[self.level[env_ids], self.column[env_ids]]
 
-    def update(self, env_ids: torch.Tensor, distance_walked: torch.Tensor, commanded_distance: torch.Tensor,
-               may_climb: torch.Tensor | None = None) -> None:
-        """Move the envs being reset: distances (n,) in metres over the episode just ended; envs
-        where `may_climb` (bool (n,)) is false are not promoted (a short walk still goes down)."""
+    def update(self, env_ids: torch.Tensor, distance_walked: torch.Tensor, commanded_distance: torch.Tensor) -> None:
+        """Move the envs being reset: distances (n,) in metres over the episode just ended."""
         env_ids = env_ids.to(self.device)
         distance_walked = distance_walked.to(self.device)
         up = distance_walked > self.tile_size / 2
         down = (distance_walked < commanded_distance.to(self.device) / 2) & ~up
-        if may_climb is not None:  # a long walk held back stays on its level
-            up &= may_climb.to(self.device)
         level = self.level[env_ids] + up.long() - down.long()
         past_top = level >= self.num_levels
         level = torch.where(past_top, self._draw(len(env_ids), self.num_levels), level.clamp(min=0))
