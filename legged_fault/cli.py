@@ -107,7 +107,7 @@ def _eval_transition(args: argparse.Namespace) -> None:
 def _plot_curves(args: argparse.Namespace) -> None:
     from legged_fault.evaluation.curves import plot_curves
 
-    plot_curves(args.runs, args.out, by_variant=args.by_variant)
+    plot_curves(args.runs, args.out, by_variant=args.by_variant, tags=args.tag)
 
 
 def _play(args: argparse.Namespace) -> None:
@@ -249,6 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("--by-variant", action="store_true",
                     help="one line per variant (the variant in each run's config.yaml): the mean over its runs, "
                          "in a band of the 95%% interval")
+    pc.add_argument("--tag", action="append", metavar="TAG",
+                    help="a panel of this logged tag (repeatable; e.g. Curriculum/fault_k_low) "
+                         "instead of Fig. 5's three")
     pc.set_defaults(func=_plot_curves)
 
     pl = sub.add_parser("play", help="watch a checkpoint: a rerun recording (--rerun) or MuJoCo's viewer (--viewer)")

@@ -203,6 +203,19 @@ def test_learning_curves_by_variant_are_a_mean_in_a_band_over_seeds(tmp_path, ca
     assert "has no config.yaml naming its variant" in capsys.readouterr().err
 
 
+def test_learning_curves_of_chosen_tags_one_panel_each(tmp_path, capsys):
+    runs = [write_run(tmp_path / "a0", "dreamflex", [0.1, 0.2, 0.3]), write_run(tmp_path / "b0", "oracle", [0.5])]
+    one, two = tmp_path / "one.png", tmp_path / "two.png"
+    assert cli.main(["plot", "curves", *runs, "--out", str(one), "--tag", "Episode_Reward/track_lin_vel"]) == 0
+    assert cli.main(["plot", "curves", *runs, "--out", str(two), "--tag", "Episode_Reward/track_lin_vel",
+                     "--tag", "Curriculum/terrain_level"]) == 0
+    assert png_size(two)[0] > 1.7 * png_size(one)[0]  # a panel per tag
+    capsys.readouterr()
+    assert cli.main(["plot", "curves", *runs, "--out", str(one), "--tag", "Curriculum/fault_k_low"]) == 2
+    err = capsys.readouterr().err
+    assert "logged none of Curriculum/fault_k_low" in err and "Episode_Reward/track_lin_vel" in err
+
+
 def test_play_records_an_rrd_that_rerun_reads(tmp_path, tiny_checkpoint):
     path = tmp_path / "play.rrd"
     argv = ["play", "--checkpoint", str(tiny_checkpoint), "--rerun", str(path), "--num-envs", "2", "--seconds", "0.5",

@@ -1,7 +1,7 @@
 """`legged-fault plot curves`: the learning curves of several runs in one figure (paper Fig. 5):
 linear velocity tracking, terrain level and total reward per iteration, from the runs' tensorboard
-logs. With `by_variant`, the runs of one variant (its seeds) make one line, their mean, in a band:
-the 95% interval over them."""
+logs, or any other logged tags instead. With `by_variant`, the runs of one variant (its seeds) make
+one line, their mean, in a band: the 95% interval over them."""
 
 from __future__ import annotations
 
@@ -32,14 +32,15 @@ def mean_band(runs: list[Scalars], tag: str) -> tuple[list[int], list[float], li
     return iterations, [mean for mean, _ in stats], [half for _, half in stats]
 
 
-def curves_figure(runs: dict[str, list[Scalars]]) -> Figure:
-    """One panel per metric, one line (one colour) per label: the mean over its runs, in the band of
-    its 95% interval where it has several."""
-    fig = Figure(figsize=(13, 4.5), layout="constrained")
+def curves_figure(runs: dict[str, list[Scalars]], panels: dict[str, str] | None = None) -> Figure:
+    """One panel per tag of `panels` (tag -> title; default Fig. 5's three), one line (one colour) per
+    label: the mean over its runs, in the band of its 95% interval where it has several."""
+    panels = panels or {METRICS[metric]: title for metric, title in PANELS.items()}
+    fig = Figure(figsize=(4.3 * len(panels) + 0.1, 4.5), layout="constrained")
     lines = {}  # label -> a line of its colour, for the one legend below the panels
-    for ax, (metric, title) in zip(fig.subplots(1, len(PANELS)), PANELS.items()):
+    for ax, (tag, title) in zip(fig.subplots(1, len(panels), squeeze=False)[0], panels.items()):
         for k, (label, members) in enumerate(runs.items()):
-            band = mean_band(members, METRICS[metric])
+            band = mean_band(members, tag)
             if band is None:
                 continue
             iterations, means, halves = band
@@ -72,15 +73,18 @@ def group_runs(run_dirs: list[str], by_variant: bool) -> dict[str, list[str]]:
     return {f"{variant} ({len(runs)} run{'s' * (len(runs) > 1)})": runs for variant, runs in groups.items()}
 
 
-def plot_curves(run_dirs: list[str], out: str, by_variant: bool = False) -> Path:
+def plot_curves(run_dirs: list[str], out: str, by_variant: bool = False, tags: list[str] | None = None) -> Path:
+    """The figure of Fig. 5's panels, or of `tags` (tensorboard tags, e.g. Curriculum/fault_k_low)."""
     path = check_out_path("--out", out, (".png",))
     groups = group_runs(run_dirs, by_variant)
     scalars = {run: read_scalars(run) for run in run_dirs}
-    tags = [METRICS[metric] for metric in PANELS]
+    panels = {tag: tag for tag in tags} if tags else None
+    wanted = list(panels) if panels else [METRICS[metric] for metric in PANELS]
     for run, logged in scalars.items():
-        if not any(tag in logged for tag in tags):
-            raise ConfigError(f"run {run!r} logged none of {', '.join(tags)}")
-    figure = curves_figure({label: [scalars[run] for run in runs] for label, runs in groups.items()})
+        if not any(tag in logged for tag in wanted):
+            known = ", ".join(sorted(logged)[:8])
+            raise ConfigError(f"run {run!r} logged none of {', '.join(wanted)}; it logged {known}, ...")
+    figure = curves_figure({label: [scalars[run] for run in runs] for label, runs in groups.items()}, panels)
     write_atomic(path, lambda f: figure.savefig(f, format="png", dpi=120))
     print(f"plot curves: {len(run_dirs)} runs in {len(groups)} lines -> {path}")
     return path
