@@ -92,8 +92,9 @@ def experiment_path(name: str) -> Path:
     return path
 
 
-# keys the config.yaml of earlier runs may hold that this version has not, each with the value this
-# version always runs (None: derived, any value): a resume drops one at that value and refuses another
+# keys that an earlier run's config.yaml (or an experiment file written for it) may hold and this version
+# has not, each with the value this version always runs (None: derived, any value): one at that
+# value is dropped, one at another refused
 RETIRED_KEYS = {
     "task.sim.seed": None,  # the task's seed, since the task passes it to its simulator
     "task.straight_commands_climb": True,  # holding straight-ahead episodes off the terrain levels
@@ -109,7 +110,8 @@ def load_experiment(name: str, overrides: dict | None = None, given: Collection[
         value = held.pop(key)
         if RETIRED_KEYS[key] is not None and value != RETIRED_KEYS[key]:
             raise ConfigError(f"{name} sets {key}={value}, a setting this version no longer has (it always runs "
-                              f"{RETIRED_KEYS[key]}): train it with the code of its version.txt")
+                              f"{RETIRED_KEYS[key]}): remove it, or use the version that has it (a run's "
+                              "version.txt names its commit)")
     cfg = TrainCfg()
     apply_overrides(cfg, held | (overrides or {}))
     if cfg.max_iterations is None:
