@@ -1,6 +1,9 @@
 site_name: legged_fault
 site_description: Fault-tolerant Go1 locomotion on MuJoCo and rsl-rl, a reproduction of DreamFLEX
 docs_dir: docs
+# the lab notebook's committed run folders (checkpoints, logs, eval JSON): the record, not pages
+exclude_docs: |
+  lab_notebook/runs/
 theme:
   name: material
   features:
