@@ -414,15 +414,17 @@ def test_a_resume_derives_the_task_settings_from_the_changed_sources(tmp_path):
     train(small_cfg(tmp_path, **{"log_dir": folder, "max_iterations": 1}))
     cfg = resume_cfg(folder, {"seed": "7", "algorithm.num_steps_per_env": "4"}, more=1)
     assert (cfg.task.seed, cfg.task.faults.update_interval) == (7, 4)
-    held = Path(folder, "config.yaml").read_text()
-    for value, kept in (("true", True), ("false", False)):  # an earlier version's config.yaml, two retired keys
-        (tmp_path / "old.yaml").write_text(held.replace("  sim:\n", "  sim:\n    seed: 3\n", 1)
-                                           .replace("task:\n", f"task:\n  straight_commands_climb: {value}\n", 1))
-        if kept:  # at the value this version always runs, or derived (the simulator's seed): dropped
-            assert load_experiment(str(tmp_path / "old.yaml"), given=()).task.sim.num_envs == 16
-        else:  # at another: a resume could not reproduce it
-            with pytest.raises(ConfigError, match="straight_commands_climb=False, a setting this version no longer"):
-                load_experiment(str(tmp_path / "old.yaml"), given=())
+    held, old = Path(folder, "config.yaml").read_text(), str(tmp_path / "old.yaml")
+
+    def earlier_version(climb: str) -> None:  # its config.yaml, with two keys this version retired
+        Path(old).write_text(held.replace("  sim:\n", "  sim:\n    seed: 3\n", 1)
+                             .replace("task:\n", f"task:\n  straight_commands_climb: {climb}\n", 1))
+
+    earlier_version("true")  # at the value this version always runs, or derived (the simulator's seed): dropped
+    assert load_experiment(old, given=()).task.sim.num_envs == 16
+    earlier_version("false")  # at another: a resume could not reproduce it
+    with pytest.raises(ConfigError, match="straight_commands_climb=False, a setting this version no longer"):
+        load_experiment(old, given=())
 
 
 def test_every_experiment_sets_its_own_iteration_count(tmp_path):

@@ -16,8 +16,10 @@ from legged_fault.metrics import mean_ci95
 from legged_fault.sweep import METRICS
 from legged_fault.tb_logs import read_scalars
 
-PANELS = {"track_lin_vel": "(a) linear velocity tracking", "terrain_level": "(b) terrain level",
-          "mean_reward": "(c) total reward"}
+# Fig. 5's panels: tensorboard tag -> title
+FIG5_PANELS = {METRICS[metric]: title for metric, title in (
+    ("track_lin_vel", "(a) linear velocity tracking"), ("terrain_level", "(b) terrain level"),
+    ("mean_reward", "(c) total reward"))}
 Scalars = dict[str, tuple[list[int], list[float]]]
 
 
@@ -32,10 +34,9 @@ def mean_band(runs: list[Scalars], tag: str) -> tuple[list[int], list[float], li
     return iterations, [mean for mean, _ in stats], [half for _, half in stats]
 
 
-def curves_figure(runs: dict[str, list[Scalars]], panels: dict[str, str] | None = None) -> Figure:
-    """One panel per tag of `panels` (tag -> title; default Fig. 5's three), one line (one colour) per
-    label: the mean over its runs, in the band of its 95% interval where it has several."""
-    panels = panels or {METRICS[metric]: title for metric, title in PANELS.items()}
+def curves_figure(runs: dict[str, list[Scalars]], panels: dict[str, str] = FIG5_PANELS) -> Figure:
+    """One panel per tag of `panels` (tag -> title), one line (one colour) per label: the mean over
+    its runs, in the band of its 95% interval where it has several."""
     fig = Figure(figsize=(4.3 * len(panels) + 0.1, 4.5), layout="constrained")
     lines = {}  # label -> a line of its colour, for the one legend below the panels
     for ax, (tag, title) in zip(fig.subplots(1, len(panels), squeeze=False)[0], panels.items()):
@@ -78,12 +79,11 @@ def plot_curves(run_dirs: list[str], out: str, by_variant: bool = False, tags: l
     path = check_out_path("--out", out, (".png",))
     groups = group_runs(run_dirs, by_variant)
     scalars = {run: read_scalars(run) for run in run_dirs}
-    panels = {tag: tag for tag in tags} if tags else None
-    wanted = list(panels) if panels else [METRICS[metric] for metric in PANELS]
+    panels = {tag: tag for tag in tags} if tags else FIG5_PANELS
     for run, logged in scalars.items():
-        if not any(tag in logged for tag in wanted):
+        if not any(tag in logged for tag in panels):
             known = ", ".join(sorted(logged)[:8])
-            raise ConfigError(f"run {run!r} logged none of {', '.join(wanted)}; it logged {known}, ...")
+            raise ConfigError(f"run {run!r} logged none of {', '.join(panels)}; it logged {known}, ...")
     figure = curves_figure({label: [scalars[run] for run in runs] for label, runs in groups.items()}, panels)
     write_atomic(path, lambda f: figure.savefig(f, format="png", dpi=120))
     print(f"plot curves: {len(run_dirs)} runs in {len(groups)} lines -> {path}")
