@@ -98,6 +98,13 @@ def experiment_path(name: str) -> Path:
 RETIRED_KEYS = {
     "task.sim.seed": None,  # the task's seed, since the task passes it to its simulator
     "task.straight_commands_climb": True,  # holding straight-ahead episodes off the terrain levels
+    "task.rewards.fall_penalty": 0.0,  # a cost added on a fall's step
+    "task.rewards.fall_penalty_from_step": 0,
+    "task.rewards.terms.foot_clearance.params.terrain_relative": False,  # clearance above the terrain
+    "task.faults.hard_fault_share": 0.0,  # a share of the faulty-joint draw that follows its falls
+    "task.faults.hard_fault_power": 1.0,
+    "task.faults.hard_fault_measure": "falls",
+    "algorithm.estimator.bootstrap_iterations": 0,  # the true v_t, f_t fed to the policy at first
 }
 
 

@@ -308,8 +308,7 @@ def test_env_never_widens_when_the_threshold_is_not_passed():
 
 def _draw_counts(cur: FailureCurriculum, n: int, locked_probability: float) -> torch.Tensor:
     """(12,) how often each joint is the faulty one in n fault draws of the curriculum's weights."""
-    cfg = FaultCfg(fault_probability=1.0, locked_probability=locked_probability,
-                   hard_fault_share=cur.cfg.hard_fault_share)
+    cfg = FaultCfg(fault_probability=1.0, locked_probability=locked_probability)
     faults = JointFaults(cfg, SimpleNamespace(num_envs=n), torch.zeros(12),
                          torch.tensor([[-1.0, 1.0]] * 12), torch.Generator().manual_seed(0))
     faults.curriculum = cur
@@ -318,99 +317,42 @@ def _draw_counts(cur: FailureCurriculum, n: int, locked_probability: float) -> t
     return (faults.kind != 0).sum(0).float()
 
 
-def _record_fl_calf_falling_most(cur: FailureCurriculum) -> None:
-    """100 locked episodes per joint: the FL calf's all fall, 10 of each other joint's."""
-    kind = torch.zeros(1200, 12, dtype=torch.long)
-    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
-    fell = (torch.arange(1200) % 12 == 2) | (torch.arange(1200) < 120)
-    cur.record(kind, fell, torch.zeros(1200), torch.zeros(1200, 2, dtype=torch.long))
-
-
-def test_hard_fault_share_draws_each_joint_as_often_as_its_weight_says():
-    cur, _, _ = _curriculum(hard_fault_share=0.5)
-    _record_fl_calf_falling_most(cur)
-    rates = cur.fall_rates()
-    assert rates[0, 2].item() == pytest.approx(101 / 102) and rates[0, 0].item() == pytest.approx(11 / 102)
-    assert torch.equal(rates[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
-    weights = cur.draw_weights()
-    torch.testing.assert_close(weights.sum(1), torch.ones(2))
-    expected_fl_calf = 0.5 / 12 + 0.5 * (101 / 102) / (101 / 102 + 11 * 11 / 102)
-    assert weights[0, 2].item() == pytest.approx(expected_fl_calf)
-    n = 40_000
-    counts = _draw_counts(cur, n, locked_probability=1.0)
-    sigma = (n * weights[0] * (1 - weights[0])).sqrt()
-    assert ((counts - n * weights[0]).abs() < 4 * sigma).all()  # FL calf ~3.5x the others
-    # weakened draws follow their own (here uniform) weights
-    counts = _draw_counts(cur, n, locked_probability=0.0)
-    assert ((counts - n / 12).abs() < 4 * (n * (1 / 12) * (11 / 12)) ** 0.5).all()
-
-
-def test_hard_fault_power_gives_the_hard_share_to_the_faults_that_fall_most():
-    cur, _, _ = _curriculum(hard_fault_share=0.5, hard_fault_power=4.0)
-    _record_fl_calf_falling_most(cur)
-    weights = cur.draw_weights()[0]
-    high, low = (101 / 102) ** 4, (11 / 102) ** 4
-    assert weights[2].item() == pytest.approx(0.5 / 12 + 0.5 * high / (high + 11 * low))
-    assert weights[2].item() > 0.5  # 0.27 with power 1 (the test above)
-    counts = _draw_counts(cur, 40_000, locked_probability=1.0)
-    sigma = (40_000 * weights * (1 - weights)).sqrt()
-    assert ((counts - 40_000 * weights).abs() < 4 * sigma).all()
-    with pytest.raises(ConfigError, match="hard_fault_power must be > 0"):
-        FaultCfg(hard_fault_power=0.0)
-
-
-def test_the_shortfall_gives_the_hard_share_to_a_fault_that_walks_slowly_without_falling():
-    # 100 locked episodes per joint, none falls; the FL calf's score 0.3 of the most, the others' 0.9
-    kind = torch.zeros(1200, 12, dtype=torch.long)
-    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
-    score = torch.where(torch.arange(1200) % 12 == FL_CALF, 0.3, 0.9)
-    by_falls, _, _ = _curriculum(hard_fault_share=0.5)
-    by_shortfall, _, _ = _curriculum(hard_fault_share=0.5, hard_fault_measure="shortfall")
-    for cur in (by_falls, by_shortfall):
-        cur.record(kind, torch.zeros(1200, dtype=torch.bool), score, torch.zeros(1200, 2, dtype=torch.long))
-    torch.testing.assert_close(by_falls.draw_weights()[0], torch.full((12,), 1 / 12))  # no falls: uniform
-    slow, fast = (100 - 30 + 1) / 102, (100 - 90 + 1) / 102
-    assert by_shortfall.shortfalls()[0, FL_CALF].item() == pytest.approx(slow, rel=1e-5)  # float32 sums
-    assert by_shortfall.shortfalls()[0, 0].item() == pytest.approx(fast, rel=1e-5)
-    weights = by_shortfall.draw_weights()[0]
-    assert weights[FL_CALF].item() == pytest.approx(0.5 / 12 + 0.5 * slow / (slow + 11 * fast), rel=1e-5)
-    counts = _draw_counts(by_shortfall, 40_000, locked_probability=1.0)
-    sigma = (40_000 * weights * (1 - weights)).sqrt()
-    assert ((counts - 40_000 * weights).abs() < 4 * sigma).all()
-    by_shortfall.update()
-    again, _, _ = _curriculum(hard_fault_measure="shortfall")
-    again.load_state_dict(by_shortfall.state_dict())
-    torch.testing.assert_close(again.shortfalls(), by_shortfall.shortfalls())
-    with pytest.raises(ConfigError, match="hard_fault_measure 'score' is unknown; allowed: falls, shortfall"):
-        FaultCfg(hard_fault_measure="score")
-
-
-def test_without_a_hard_fault_share_the_draw_stays_uniform_and_the_counts_age():
+def test_the_fall_rates_and_shortfalls_count_each_fault_age_and_resume():
+    # 100 locked episodes per joint, 10 of them fall, none of another; the FL calf's score 0.3 of the most
     cur, _, _ = _curriculum()
-    kind = torch.zeros(10, 12, dtype=torch.long)
-    kind[:, 4] = 2
-    cur.record(kind, torch.ones(10, dtype=torch.bool), torch.zeros(10), torch.zeros(10, 2, dtype=torch.long))
-    torch.testing.assert_close(cur.draw_weights(), torch.full((2, 12), 1 / 12))
+    kind = torch.zeros(1200, 12, dtype=torch.long)
+    kind[torch.arange(1200), torch.arange(1200) % 12] = 1
+    fell = torch.arange(1200) < 120
+    score = torch.where(torch.arange(1200) % 12 == FL_CALF, 0.3, 0.9)
+    cur.record(kind, fell, score, torch.zeros(1200, 2, dtype=torch.long))
+    torch.testing.assert_close(cur.fall_rates()[0], torch.full((12,), 11 / 102))
+    assert torch.equal(cur.fall_rates()[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
+    assert cur.shortfalls()[0, FL_CALF].item() == pytest.approx((100 - 30 + 1) / 102, rel=1e-5)  # float32 sums
+    assert cur.shortfalls()[0, 0].item() == pytest.approx((100 - 90 + 1) / 102, rel=1e-5)
     cur.update()
-    assert cur.episodes[1, 4].item() == pytest.approx(10 * FALL_DECAY)
-    assert cur.falls[1, 4].item() == pytest.approx(10 * FALL_DECAY)
+    assert cur.episodes[0, 4].item() == pytest.approx(100 * FALL_DECAY)
+    assert cur.falls[0, 4].item() == pytest.approx(10 * FALL_DECAY)
     again, _, _ = _curriculum()
     again.load_state_dict(cur.state_dict())
     assert torch.equal(again.falls, cur.falls) and torch.equal(again.episodes, cur.episodes)
+    torch.testing.assert_close(again.shortfalls(), cur.shortfalls())
+
+
+def test_the_draw_picks_each_joint_equally_by_default():
+    n = 40_000
+    for locked_probability in (1.0, 0.0):
+        counts = _draw_counts(_curriculum()[0], n, locked_probability)
+        assert ((counts - n / 12).abs() < 4 * (n * (1 / 12) * (11 / 12)) ** 0.5).all()
 
 
 def test_joint_weights_restrict_the_draw_to_the_named_joints_in_their_ratio():
-    cur, _, _ = _curriculum(joint_weights={"FL_calf": 3.0, "FR_calf": 1.0}, hard_fault_share=0.5)
+    cur, _, _ = _curriculum(joint_weights={"FL_calf": 3.0, "FR_calf": 1.0})
     assert cur.cfg.joint_weights == tuple(3.0 if i == FL_CALF else 1.0 if i == FR_CALF else 0.0 for i in range(12))
-    kind = torch.zeros(200, 12, dtype=torch.long)
-    kind[:100, FL_CALF], kind[100:, RR_THIGH] = 1, 1
-    cur.record(kind, torch.ones(200, dtype=torch.bool), torch.zeros(200), torch.zeros(200, 2, dtype=torch.long))
     n = 40_000
-    counts = _draw_counts(cur, n, locked_probability=1.0)
-    assert counts.sum().item() == n and counts[FL_CALF] + counts[FR_CALF] == n  # a weight of 0 never fails
-    fl_share = 0.5 * 0.75 + 0.5 * (3 * 101 / 102) / (3 * 101 / 102 + 0.5)  # FL calf fell in all its episodes
-    sigma = (n * fl_share * (1 - fl_share)) ** 0.5
-    assert abs(counts[FL_CALF].item() - n * fl_share) < 4 * sigma
+    for locked_probability in (1.0, 0.0):  # locks and weakened motors alike
+        counts = _draw_counts(cur, n, locked_probability)
+        assert counts.sum().item() == n and counts[FL_CALF] + counts[FR_CALF] == n  # a weight of 0 never fails
+        assert abs(counts[FL_CALF].item() - 0.75 * n) < 4 * (n * 0.75 * 0.25) ** 0.5
 
 
 def test_joint_weights_from_the_command_line_and_bad_ones_in_one_line():

@@ -9,7 +9,7 @@ import torch
 from legged_fault.config import ConfigError, apply_overrides
 from legged_fault.envs import rewards as R
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
-from tests.task_helpers import random_actions, task_cfg, turn_over
+from tests.task_helpers import random_actions, task_cfg
 
 DEFAULT_POS = torch.tensor([0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5])
 HIP_XY = torch.tensor([[0.1881, 0.12675], [0.1881, -0.12675], [-0.1881, 0.12675], [-0.1881, -0.12675]])
@@ -196,21 +196,19 @@ def test_foot_clearance_at_the_desired_height_is_zero_even_while_swinging():
     env.foot_vel[:, 0, 0] = 1.0
     env.foot_pos_body[:, 0, 2] = env.cfg.standing_foot_z + 0.08
     assert torch.allclose(R.foot_clearance(env), torch.zeros(2), atol=1e-12)
-    env.foot_height[:, 0] = 0.08  # terrain-relative variant, same zero point
-    assert torch.equal(R.foot_clearance(env, terrain_relative=True), torch.zeros(2))
 
 
 def test_a_terms_weight_and_params_are_set_by_dotted_overrides():
     cfg = apply_overrides(TaskCfg(), ["rewards.terms.foot_clearance.weight=-10",
-                                      "rewards.terms.foot_clearance.params.terrain_relative=true"])
+                                      "rewards.terms.foot_clearance.params.height=0.1"])
     term = cfg.rewards.terms["foot_clearance"]
-    assert term.weight == -10.0 and term.params == {"height": 0.08, "terrain_relative": True}
+    assert term.weight == -10.0 and term.params == {"height": 0.1}
     assert R.default_terms()["foot_clearance"] == R.RewardTerm(R.foot_clearance, -0.5, {"height": 0.08})
     env = state(command=(0.5, 0.0, 0.0))
-    env.foot_vel[:, 0, 0] = 1.0  # the FL foot drags along the ground at 1 m/s: 8 cm under the target
-    torch.testing.assert_close(term.func(env, **term.params), torch.full((2,), 0.08**2))
+    env.foot_vel[:, 0, 0] = 1.0  # the FL foot drags along the ground at 1 m/s: 10 cm under the target
+    torch.testing.assert_close(term.func(env, **term.params), torch.full((2,), 0.1**2))
     for bad, words in [("rewards.terms.foot_clearence.weight=-1", "foot_clearance"),
-                       ("rewards.terms.foot_clearance.params.hieght=0.1", "height, terrain_relative"),
+                       ("rewards.terms.foot_clearance.params.hieght=0.1", "params has height"),
                        ("rewards.terms.foot_clearance.func=x", "set its weight or params"),
                        ("rewards.terms.foot_clearance.weight=big", "expected a number")]:
         with pytest.raises(ConfigError, match=words):
@@ -281,63 +279,7 @@ def test_negative_sigma_scales_the_positive_terms_by_the_exponential_of_the_pena
     assert outweighed > 0  # random actions do outweigh the tracking: the case above was tried
 
 
-def _fall_then_time_out_rewards(fall_penalty: float, from_step: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
-    """Rewards of env 1 falling on step 4 and env 2 falling on step 5, its time-out."""
-    cfg = task_cfg(3, episode_length=0.1)  # five steps: the fifth is every env's time-out
-    cfg.rewards.fall_penalty, cfg.rewards.fall_penalty_from_step = fall_penalty, from_step
-    env = FaultLocomotionEnv(cfg)
-    for a in random_actions(3, 3):
-        env.step(a * 0.1)
-    turn_over(env, 1)
-    _, fall_step, dones, _ = env.step(torch.zeros(3, 12))
-    assert dones.tolist() == [0, 1, 0]
-    turn_over(env, 2)
-    _, time_out_step, dones, extras = env.step(torch.zeros(3, 12))
-    assert dones.tolist() == [1, 0, 1] and extras["terminal_obs"][2, 5] > 0.9  # gravity z: upside down
-    return fall_step, time_out_step
-
-
-def test_a_fall_costs_the_fall_penalty_after_the_clip_and_a_time_out_does_not():
-    plain_fall, plain_time_out = _fall_then_time_out_rewards(0.0)
-    fall, time_out = _fall_then_time_out_rewards(-4.0)
-    assert (plain_fall >= 0).all()  # clipped: without the penalty a fall costs nothing on its step
-    torch.testing.assert_close(fall, plain_fall + torch.tensor([0.0, -4.0, 0.0]))
-    torch.testing.assert_close(time_out, plain_time_out)
-
-
-def test_the_fall_penalty_starts_after_its_step():
-    plain_fall, _ = _fall_then_time_out_rewards(0.0)
-    on_time, _ = _fall_then_time_out_rewards(-4.0, from_step=3)  # the fall is step 4: charged
-    too_early, _ = _fall_then_time_out_rewards(-4.0, from_step=4)
-    torch.testing.assert_close(on_time, plain_fall + torch.tensor([0.0, -4.0, 0.0]))
-    torch.testing.assert_close(too_early, plain_fall)
-
-
-def test_a_checkpointed_env_keeps_its_place_in_the_fall_penalty_schedule():
-    cfg = task_cfg(2)
-    cfg.rewards.fall_penalty, cfg.rewards.fall_penalty_from_step = -4.0, 3
-    trained = FaultLocomotionEnv(cfg)
-    for a in random_actions(3, 2):
-        trained.step(a * 0.1)
-
-    def fall_reward(env: FaultLocomotionEnv) -> float:
-        turn_over(env, 1)
-        _, rewards, dones, _ = env.step(torch.zeros(2, 12))
-        assert dones.tolist() == [0, 1]
-        return float(rewards[1])
-
-    fresh, resumed = FaultLocomotionEnv(cfg), FaultLocomotionEnv(cfg)
-    resumed.load_state_dict(trained.state_dict())
-    assert fall_reward(fresh) >= 0.0  # its first step: before the penalty
-    # the fourth step of training, as for the env it resumes: charged, plus a step's clipped reward
-    assert -4.0 <= fall_reward(resumed) < -3.9
-
-
-def test_bad_fall_penalty_and_negative_sigma_settings_are_refused():
-    with pytest.raises(ConfigError, match="rewards.fall_penalty must be <= 0"):
-        apply_overrides(TaskCfg(), ["rewards.fall_penalty=4"])
-    with pytest.raises(ConfigError, match="rewards.fall_penalty_from_step must be >= 0"):
-        apply_overrides(TaskCfg(), ["rewards.fall_penalty_from_step=-1"])
+def test_bad_negative_sigma_settings_are_refused():
     with pytest.raises(ConfigError, match="rewards.negative_sigma must be >= 0"):
         apply_overrides(TaskCfg(), ["rewards.negative_sigma=-1"])
     with pytest.raises(ConfigError, match="it needs rewards.only_positive=true"):

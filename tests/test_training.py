@@ -253,14 +253,6 @@ def test_true_inputs_replace_the_estimates_the_policy_is_fed(tmp_path):
     assert torch.equal(actor.get_latent(obs)[:, n : n + 3], obs["base_lin_vel"])
 
 
-def test_bootstrapping_feeds_the_truth_for_its_iterations_only(tmp_path):
-    runner = make_runner(small_cfg(tmp_path, **{"algorithm.estimator.bootstrap_iterations": 1}))
-    assert runner.alg.actor.true_inputs == {"lin_vel", "fault"}
-    rollout(runner)
-    runner.alg.update()
-    assert runner.alg.actor.true_inputs == frozenset()
-
-
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_two_iterations_then_resume_continue_the_count(tmp_path, variant):
     cfg = small_cfg(tmp_path, variant)
@@ -337,11 +329,11 @@ def test_a_resume_with_changed_settings_says_so_and_keeps_the_earlier_config(tmp
     capsys.readouterr()
     run = tmp_path / "dreamflex"
     assert cli.main(["train", "--log-dir", str(run), "--resume", "--max-iterations", "1",
-                     "--set", "task.rewards.fall_penalty=-2"]) == 0
+                     "--set", "task.rewards.terms.foot_clearance.weight=-1"]) == 0
     out = capsys.readouterr().out
-    assert "resuming with changed settings: task.rewards.fall_penalty: 0.0 -> -2.0\n" in out
-    assert load_experiment(str(run / "config_until_1.yaml")).task.rewards.fall_penalty == 0.0
-    assert load_experiment(str(run / "config.yaml")).task.rewards.fall_penalty == -2.0
+    assert "resuming with changed settings: task.rewards.terms.foot_clearance.weight: -0.5 -> -1.0\n" in out
+    weight = lambda name: load_experiment(str(run / name)).task.rewards.terms["foot_clearance"].weight  # noqa: E731
+    assert weight("config_until_1.yaml") == -0.5 and weight("config.yaml") == -1.0
 
 
 def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path, capsys):

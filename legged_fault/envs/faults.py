@@ -17,7 +17,6 @@ from legged_fault.envs.robot import JOINT_NAMES, joint_index
 FAULT_KINDS = ("locked", "weakened")
 HEALTHY, LOCKED, WEAKENED = 0, 1, 2
 PACINGS = ("joint", "per_kind")
-HARDNESS = ("falls", "shortfall")
 
 
 @dataclass
@@ -43,15 +42,6 @@ class FaultCfg:
     # whatever the curriculum's k_L, so limp motors are trained on from the start; those motors do
     # not judge the curriculum
     full_k_range_share: float = 0.0
-    # beyond the paper: this share of the faulty-joint draw follows each (kind, joint)'s recent
-    # hardness instead of being uniform, so the faults the policy still fails with come more often
-    hard_fault_share: float = 0.0
-    # that share draws in proportion to hardness ** power: 1 in proportion, larger gives most of it to
-    # the hardest faults
-    hard_fault_power: float = 1.0
-    # the hardness: "falls", the fall rate; "shortfall", 1 - the mean score of the fault's episodes,
-    # which also counts a fault the policy walks slowly with rather than falls
-    hard_fault_measure: str = "falls"
     # relative weight of each joint in the faulty-joint draw, in JOINT_NAMES order (or a dict by joint
     # name, the rest 0): 0 keeps a joint healthy, e.g. a study of one leg's faults
     joint_weights: tuple[float, ...] | dict[str, float] = (1.0,) * 12
@@ -63,7 +53,7 @@ class FaultCfg:
         if self.max_faulty_joints > can_fail:
             raise ConfigError(f"faults.max_faulty_joints {self.max_faulty_joints} is more than the {can_fail} "
                               "joints faults.joint_weights lets fail")
-        for name in ("fault_probability", "locked_probability", "hard_fault_share", "full_k_range_share", "k_max"):
+        for name in ("fault_probability", "locked_probability", "full_k_range_share", "k_max"):
             check_share(f"faults.{name}", getattr(self, name))
         if not 1 <= self.max_faulty_joints <= len(JOINT_NAMES):
             raise ConfigError(f"faults.max_faulty_joints must be in 1..{len(JOINT_NAMES)}, "
@@ -71,8 +61,7 @@ class FaultCfg:
         if not 0.0 <= self.onset[0] <= self.onset[1]:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
         check_choice("faults.pacing", self.pacing, PACINGS)
-        check_choice("faults.hard_fault_measure", self.hard_fault_measure, HARDNESS)
-        for name in ("lock_threshold", "update_interval", "hard_fault_power"):
+        for name in ("lock_threshold", "update_interval"):
             check_positive(f"faults.{name}", getattr(self, name))
 
 
@@ -144,7 +133,7 @@ class FailureCurriculum:
         self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
         self.k_low = torch.tensor(start)
         self.level = torch.zeros(2, dtype=torch.long)  # widenings so far of the q_cen and of the k_tau ranges
-        self.joint_weights = torch.tensor(cfg.joint_weights)  # the configured draw, before the hardness
+        self.joint_weights = torch.tensor(cfg.joint_weights)  # of each joint in the faulty-joint draw
         # decayed counts of finished episodes with each (locked, weakened) x joint fault, of their
         # falls, and the sum of their scores
         self.episodes, self.falls, self.scores = torch.zeros(2, 12), torch.zeros(2, 12), torch.zeros(2, 12)
@@ -184,16 +173,6 @@ class FailureCurriculum:
     def shortfalls(self) -> torch.Tensor:
         """(2, 12) 1 - mean score per (kind, joint), with a score of 0.5 in two episodes as the prior."""
         return (self.episodes - self.scores + 1.0) / (self.episodes + 2.0)
-
-    def draw_weights(self) -> torch.Tensor:
-        """(2, 12) probabilities of each joint in the draw of a locked / a weakened fault: the
-        configured joint weights, a hard_fault_share of them scaled by the hardness (to the
-        hard_fault_power)."""
-        base = self.joint_weights
-        hardness = self.fall_rates() if self.cfg.hard_fault_measure == "falls" else self.shortfalls()
-        hard = base * hardness ** self.cfg.hard_fault_power
-        share = self.cfg.hard_fault_share
-        return (1.0 - share) * base / base.sum() + share * hard / hard.sum(1, keepdim=True)
 
     def update(self) -> bool:
         """Age the counts; widen each range once whose faulty episodes of the present level passed the threshold."""
@@ -296,10 +275,10 @@ class JointFaults:
             count = 1 + (u(n) * cfg.max_faulty_joints).long().clamp(max=cfg.max_faulty_joints - 1)
             race = -torch.log1p(-u(n, 12))  # Exp(1) per joint
             locked = u(n, 12) < cfg.locked_probability
-            weights = cur.draw_weights().to(dev)
+            weights = (cur.joint_weights / cur.joint_weights.sum()).to(dev)
             # exponential race: the joints with the smallest Exp(1) / weight fail, which draws them
             # without replacement in proportion to their weights (uniform weights: a random permutation)
-            rank = (race / torch.where(locked, weights[0], weights[1])).argsort(dim=1).argsort(dim=1)
+            rank = (race / weights).argsort(dim=1).argsort(dim=1)
             chosen = faulty[:, None] & (rank < count[:, None])
             kind[chosen & locked] = LOCKED
             kind[chosen & ~locked] = WEAKENED

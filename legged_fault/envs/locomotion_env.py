@@ -254,7 +254,7 @@ class FaultLocomotionEnv(VecEnv):
         fell = causes.any(1)
         self.end_cause = torch.where(fell, causes.long().argmax(1), -1)  # index into END_CAUSES, -1: none
         dones = time_outs | fell | unstable
-        rewards = self._rewards(fell & ~time_outs)
+        rewards = self._rewards()
         self.episode_lin_vel_error += (self.commands.command[:, :2] - self.base_lin_vel[:, :2]).norm(dim=1)
         self.feet_air_time = self.feet_air_time * ~contact_filt
         self._unstable_resets += int(unstable.sum())
@@ -276,7 +276,7 @@ class FaultLocomotionEnv(VecEnv):
         self._obs = self._groups(observed)
         return self._obs, rewards, dones.long(), extras
 
-    def _rewards(self, fell: torch.Tensor) -> torch.Tensor:
+    def _rewards(self) -> torch.Tensor:
         cfg = self.cfg.rewards
         values = torch.stack([term.func(self, **term.params) for term in cfg.terms.values()], 1)
         values.mul_(self._reward_dt)
@@ -288,8 +288,6 @@ class FaultLocomotionEnv(VecEnv):
             total = values.clamp(min=0.0).sum(1) * torch.exp(penalties)
         elif cfg.only_positive:
             total = total.clamp(min=0.0)
-        if self._steps > cfg.fall_penalty_from_step:
-            total = total + cfg.fall_penalty * fell
         return total
 
     def _observe_all(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:

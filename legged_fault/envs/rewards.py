@@ -76,16 +76,12 @@ def feet_air_time(env, target: float = 0.3, min_command: float = 0.1) -> torch.T
     return reward * (env.commands.command[:, :2].norm(dim=1) > min_command)
 
 
-def foot_clearance(env, height: float = 0.08, terrain_relative: bool = False) -> torch.Tensor:
+def foot_clearance(env, height: float = 0.08) -> torch.Tensor:
     """sum_n (p_z - p_z_des)^2 |v_xy|: swinging feet should pass at the desired height.
 
-    p_z is the foot height in the body frame against the standing foot height + `height`
-    (Table I), or with terrain_relative, above the terrain against `height`.
+    p_z is the foot height in the body frame against the standing foot height + `height` (Table I).
     """
-    if terrain_relative:
-        error = env.foot_height - height
-    else:
-        error = env.foot_pos_body[..., 2] - (env.cfg.standing_foot_z + height)
+    error = env.foot_pos_body[..., 2] - (env.cfg.standing_foot_z + height)
     speed = env.foot_vel[..., :2].norm(dim=-1)
     return (error.square() * speed * env.normal_legs).sum(1)
 
@@ -169,22 +165,10 @@ class RewardCfg:
     # penalties still count where they outweigh the tracking (a clipped step teaches nothing);
     # 0: the clip. It replaces the clip, so it needs only_positive.
     negative_sigma: float = 0.0
-    # added to the reward of the step an episode ends by a fall (not its time-out), after the clip
-    # so that the clip cannot hide it (legged_gym); off in DreamWaQ and the paper. A fall otherwise
-    # costs only the positive reward it forgoes, ~1.6 in a trained run; IsaacLab's humanoids
-    # charge 4 (weight -200 x dt).
-    fall_penalty: float = 0.0
-    # policy steps of training (24 per rsl-rl iteration) before the penalty starts: charged from
-    # the first step, it teaches a policy that cannot walk yet to stand still (docs/task.md)
-    fall_penalty_from_step: int = 0
 
     def __post_init__(self) -> None:
-        if self.fall_penalty > 0:
-            raise ConfigError(f"rewards.fall_penalty must be <= 0 (a cost), got {self.fall_penalty}")
         if self.negative_sigma < 0:
             raise ConfigError(f"rewards.negative_sigma must be >= 0 (0: clip at 0), got {self.negative_sigma}")
         if self.negative_sigma > 0 and not self.only_positive:
             raise ConfigError("rewards.negative_sigma > 0 keeps the reward positive in place of the clip: "
                               "it needs rewards.only_positive=true (or set negative_sigma=0)")
-        if self.fall_penalty_from_step < 0:
-            raise ConfigError(f"rewards.fall_penalty_from_step must be >= 0, got {self.fall_penalty_from_step}")

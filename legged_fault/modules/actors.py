@@ -17,8 +17,8 @@ from tensordict import TensorDict
 
 from legged_fault.modules.femnet import Estimate
 
-# estimates whose true values (observation groups of the same name) may stand in: bootstrapping in
-# training, and evaluation with the true v_t or f_t to tell the estimator's error from the policy's
+# estimates whose true values (observation groups of the same name) may stand in: evaluation with the
+# true v_t or f_t, to tell the estimator's error from the policy's
 TRUE_INPUTS = {"lin_vel": "base_lin_vel", "fault": "fault"}
 
 

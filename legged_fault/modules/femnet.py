@@ -97,7 +97,7 @@ class FEMNet(nn.Module):
 
     def features(self, est: Estimate, lin_vel: torch.Tensor | None = None,
                  fault: torch.Tensor | None = None) -> torch.Tensor:
-        """[v, f, z~] for the policy; true v/f may stand in for the estimates (bootstrapping, evaluation)."""
+        """[v, f, z~] for the policy; true v/f may stand in for the estimates (evaluation)."""
         v = est.lin_vel if lin_vel is None else lin_vel
         if not self.estimate_fault:
             return torch.cat([v, est.z_mean], dim=-1)

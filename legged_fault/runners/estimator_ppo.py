@@ -22,7 +22,7 @@ from rsl_rl.utils import reduce_gradients_in_buckets, resolve_optimizer
 from tensordict import TensorDict
 
 from legged_fault.metrics import fault_metrics
-from legged_fault.modules.actors import TRUE_INPUTS, EstimatorActor
+from legged_fault.modules.actors import EstimatorActor
 from legged_fault.modules.femnet import Targets
 from legged_fault.runners.kickstart import Kickstart, KickstartCfg, load_teacher
 from legged_fault.runners.mirror import NEXT_OBS, MirrorPPO
@@ -32,7 +32,7 @@ class EstimatorPPO(MirrorPPO):
     actor: EstimatorActor
 
     def __init__(self, actor: EstimatorActor, critic, storage, estimator_learning_rate: float = 1e-3,
-                 bootstrap_iterations: int = 0, kickstart: dict | None = None, **ppo_cfg) -> None:
+                 kickstart: dict | None = None, **ppo_cfg) -> None:
         super().__init__(actor, critic, storage, **ppo_cfg)
         optimizer = resolve_optimizer(ppo_cfg.get("optimizer", "adam"))
         self.estimator_params = self._raw_actor.estimator_parameters()
@@ -41,10 +41,8 @@ class EstimatorPPO(MirrorPPO):
         policy_params = [p for p in self._raw_actor.parameters() if p not in estimator]
         self.optimizer = optimizer(chain(policy_params, self.critic.parameters()), lr=self.learning_rate)
         self.estimator_optimizer = optimizer(self.estimator_params, lr=estimator_learning_rate)
-        self.bootstrap_iterations = bootstrap_iterations
         self.iteration = 0
         storage.observations[NEXT_OBS] = torch.zeros_like(storage.observations["policy"])
-        self._sync_bootstrap()
         self.kickstart_cfg = KickstartCfg(**kickstart) if kickstart else None
         self.kickstart: Kickstart | None = None  # set by construct_algorithm, which has the env
         if self.kickstart_cfg:
@@ -58,9 +56,6 @@ class EstimatorPPO(MirrorPPO):
             mirror = env.mirror if alg.kickstart_cfg.mirror else None
             alg.kickstart = Kickstart(alg.kickstart_cfg, load_teacher(alg.kickstart_cfg, obs, device), mirror, device)
         return alg
-
-    def _sync_bootstrap(self) -> None:
-        self._raw_actor.true_inputs = frozenset(TRUE_INPUTS if self.iteration < self.bootstrap_iterations else ())
 
     def process_env_step(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
         est = self._raw_actor.last_estimate  # from act() on the observation of this transition
@@ -108,7 +103,6 @@ class EstimatorPPO(MirrorPPO):
             count += 1
         self.estimator_optimizer.zero_grad()  # no stale gradients for PPO's reduction to carry
         self.iteration += 1
-        self._sync_bootstrap()
         losses |= {key: value / count for key, value in sums.items()}
         if self.kickstart:
             self.kickstart_optimizer.zero_grad()
@@ -154,5 +148,4 @@ class EstimatorPPO(MirrorPPO):
             if self.kickstart_cfg and "kickstart_optimizer_state_dict" in loaded_dict:
                 self.kickstart_optimizer.load_state_dict(loaded_dict["kickstart_optimizer_state_dict"])
         self.iteration = loaded_dict.get("estimator_iteration", 0)
-        self._sync_bootstrap()
         return load_iteration

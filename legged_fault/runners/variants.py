@@ -66,8 +66,6 @@ class EstimatorCfg:
     modulation_dims: tuple[int, ...] = (64,)
     kl_weight: float = 0.1  # beta of the beta-VAE (ours: the paper gives none)
     learning_rate: float = 1e-3
-    # feed the policy the true v_t, f_t for the first iterations (off: the paper trains concurrently)
-    bootstrap_iterations: int = 0
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "learning_rate"):
@@ -168,8 +166,7 @@ def train_cfg(variant: str, cfg: AlgorithmCfg, phase: str = "rl", device: str = 
     if variant in estimators:
         actor = actor | {"class_name": "legged_fault.modules.actors:EstimatorActor", "estimator": estimators[variant]}
         algorithm = algorithm | {"class_name": "legged_fault.runners.estimator_ppo:EstimatorPPO",
-                                 "estimator_learning_rate": est.learning_rate,
-                                 "bootstrap_iterations": est.bootstrap_iterations}
+                                 "estimator_learning_rate": est.learning_rate}
         if cfg.kickstart.teacher:
             algorithm["kickstart"] = asdict(cfg.kickstart)
     elif variant == "oracle" or phase == "teacher":
