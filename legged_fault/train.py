@@ -105,6 +105,12 @@ RETIRED_KEYS = {
     "task.faults.hard_fault_power": 1.0,
     "task.faults.hard_fault_measure": "falls",
     "algorithm.estimator.bootstrap_iterations": 0,  # the true v_t, f_t fed to the policy at first
+    # tried by the limp-motor study (docs/lab_notebook/limp_motors.md) or before it, and not kept
+    "task.terrain_levels_by_fault": False,  # faulty episodes on terrain levels of their own
+    "task.rewards.only_positive": True,  # the step reward's clip at 0
+    "task.rewards.negative_sigma": 0.0,  # exp(penalties) in the clip's place
+    "task.rewards.terms.faulty_leg_joint_motion.params.tracking": False,  # (q - q_des)^2 in place of q_def
+    "task.faults.pacing": "joint",  # one test of all faulty episodes widens both fault ranges
 }
 
 
@@ -112,20 +118,29 @@ def load_experiment(name: str, overrides: dict | None = None, given: Collection[
     """TrainCfg from an experiment YAML, then `overrides` (dotted keys) on top; validated, with the
     task settings a run derives set from their sources (`derived`). `given`, the keys a user set
     (default: the file's and the overrides'), may hold a derived key only at its derived value."""
-    held = _experiment_overrides(name)
-    for key in RETIRED_KEYS.keys() & held.keys():
-        value = held.pop(key)
-        if RETIRED_KEYS[key] is not None and value != RETIRED_KEYS[key]:
-            raise ConfigError(f"{name} sets {key}={value}, a setting this version no longer has (it always runs "
-                              f"{RETIRED_KEYS[key]}): remove it, or use the version that has it (a run's "
-                              "version.txt names its commit)")
+    held = _drop_retired(_experiment_overrides(name), name)
+    overrides = _drop_retired(overrides or {}, "--set", derived_too=False)  # a derived one is an unknown key
     cfg = TrainCfg()
-    apply_overrides(cfg, held | (overrides or {}))
+    apply_overrides(cfg, held | overrides)
     if cfg.max_iterations is None:
         raise ConfigError(f"experiment {name!r} sets no max_iterations: add `max_iterations: N` to it "
                           "or pass --max-iterations N")
-    derive(cfg, held.keys() | (overrides or {}).keys() if given is None else given)
+    derive(cfg, held.keys() | overrides.keys() if given is None else given)
     return cfg
+
+
+def _drop_retired(settings: dict, source: str, derived_too: bool = True) -> dict:
+    """`settings` without RETIRED_KEYS (but the derived ones, unless `derived_too`); one at a value
+    other than the one this version runs is refused."""
+    retired = {key for key, value in RETIRED_KEYS.items() if derived_too or value is not None}
+    for key in retired & settings.keys():
+        value = settings[key]
+        value = yaml.safe_load(value) if isinstance(value, str) else value  # --set's text, as YAML reads it
+        if RETIRED_KEYS[key] is not None and value != RETIRED_KEYS[key]:
+            raise ConfigError(f"{source} sets {key}={value}, a setting this version no longer has (it always runs "
+                              f"{RETIRED_KEYS[key]}): remove it, or use the version that has it (a run's "
+                              "version.txt names its commit)")
+    return {key: value for key, value in settings.items() if key not in retired}
 
 
 def derived(cfg: TrainCfg) -> dict[str, str]:

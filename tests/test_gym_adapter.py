@@ -8,6 +8,7 @@ from gymnasium.wrappers.vector import NormalizeObservation, RecordEpisodeStatist
 
 from legged_fault.config import ConfigError
 from legged_fault.envs.gym_adapter import ENV_ID, FaultLocomotionVectorEnv
+from legged_fault.envs.rewards import default_terms
 from tests.task_helpers import turn_over
 
 FAST = {"terrain.preset": "flat", "sim.threads": 1, "pushes.enabled": False}
@@ -52,7 +53,9 @@ def test_unknown_observation_group_names_the_allowed_ones():
 
 
 def test_next_step_autoreset_after_a_time_out():
-    envs = make(3, SHORT | {"rewards.only_positive": False})  # every step reward then differs from 0
+    # the penalties off, so that every step reward of an episode is above 0
+    penalties = {f"rewards.terms.{name}.weight": 0.0 for name, term in default_terms().items() if term.weight < 0}
+    envs = make(3, SHORT | penalties)
     envs.reset(seed=0)
     actions = np.full((3, 12), 0.5, np.float32)
     for t in range(5):

@@ -7,7 +7,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from legged_fault.envs.disturbances import PushCfg
-from legged_fault.envs.faults import FaultCfg, parse_scenario
+from legged_fault.envs.faults import FaultCfg
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TaskCfg
 from legged_fault.envs.observations import ObservationCfg
 from legged_fault.envs.robot import RobotCfg
@@ -249,25 +249,6 @@ def test_rough_terrain_gives_a_height_scan_and_a_terrain_level_log():
     scan = obs["privileged"][:, 63:]
     assert scan.shape == (4, 187) and scan.abs().max() <= 1.0 and scan.std() > 0
     assert "Curriculum/terrain_level" in extras["log"]
-
-
-def test_terrain_levels_by_fault_spawn_a_faulty_episode_on_its_own_level():
-    terrain = TerrainCfg(preset="rough", num_columns=1, num_levels=4, tile_size=4.0, platform_size=1.0, border=1.0)
-    env = FaultLocomotionEnv(task_cfg(2, terrain=terrain, terrain_levels_by_fault=True))
-    env.curriculum.level[:] = 3  # the healthy episodes' level; the faulty ones' is still 0
-    ids = torch.arange(2)
-    env.force_faults(parse_scenario(["FL_calf:locked"], 0.0, env.joint_ranges.cpu()))
-    env.reset_envs(ids)
-    assert env.faults.faulty.all() and env.curriculum.levels.tolist() == [0, 0]
-    first_row = torch.as_tensor(env.terrain.tile_origin[0, 0, :2], dtype=torch.float32)
-    assert ((env.spawn_xy - first_row).abs() <= env.cfg.spawn_xy_noise).all()  # on the easiest tile
-    assert env.state_dict()["terrain"]["kept"][:, 0].tolist() == [3, 3]
-    env.force_faults(parse_scenario(["none"], 0.0, env.joint_ranges.cpu()))
-    env.reset_envs(ids)
-    assert not env.faults.faulty.any() and env.curriculum.levels.tolist() == [3, 3]
-    state = env.state_dict()  # an older checkpoint holds the present levels alone: both conditions take them
-    env.load_state_dict({"terrain_level": torch.tensor([2, 1]), "failure": state["failure"], "steps": state["steps"]})
-    assert env.curriculum.levels.tolist() == [2, 1] and env.curriculum.kept.tolist() == [[2, 2], [1, 1]]
 
 
 def test_task_kinematics_match_mujoco_and_the_scan_reads_the_terrain_under_the_turned_grid():

@@ -8,7 +8,6 @@ import pytest
 import torch
 
 from legged_fault.config import ConfigError, apply_overrides
-from legged_fault.envs import rewards as R
 from legged_fault.envs.commands import parse_command
 from legged_fault.envs.faults import FALL_DECAY, FailureCurriculum, FaultCfg, JointFaults, parse_scenario
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv, TerminationCfg
@@ -55,26 +54,6 @@ def test_locked_joint_stays_near_q_cen_while_healthy_joints_swing(held_robot):
     assert (swing[:, locked] < 2 * (Q_THR + PD_SLACK)).all()
     assert (swing[:, healthy] > 0.3).all()  # a healthy joint follows q_des over +-0.25 rad and more
     assert swing[:, healthy].min() > 2 * swing[:, locked].max()
-
-
-def test_faulty_leg_tracking_error_measures_the_lock_against_its_clipped_target(held_robot):
-    """With `tracking`, commanding a locked joint far away costs nothing by itself (the clip holds
-    it): the term is the faulty leg's error to the targets the PD really had."""
-    env = FaultLocomotionEnv(task_cfg(3, robot=held_robot))
-    force(env, ["FR_calf:locked"])
-    hold_in_air(env)
-    fr_leg = slice(3, 6)
-    off_target = off_command = 0.0
-    for a in random_actions(50, 3) * 3:  # calf commands up to +-0.75 rad off the lock
-        env.step(a)
-        targets = env.sim.joint_targets.float()
-        expected = (env.joint_pos[:, fr_leg] - targets[:, fr_leg]).square().sum(1)
-        torch.testing.assert_close(R.faulty_leg_joint_motion(env, tracking=True), expected)
-        commanded = env.default_joint_pos[FR_CALF] + env.cfg.action_scale * env.actions[:, FR_CALF]
-        off_target = max(off_target, (env.joint_pos[:, FR_CALF] - targets[:, FR_CALF]).abs().max().item())
-        off_command = max(off_command, (env.joint_pos[:, FR_CALF] - commanded).abs().max().item())
-    assert off_command > 0.5  # what a penalty on the command would have charged
-    assert off_target < off_command / 2
 
 
 def test_pd_law_with_faults_substep_by_substep(held_robot):
@@ -167,13 +146,13 @@ def _curriculum(**kw) -> tuple[FailureCurriculum, torch.Tensor, torch.Tensor]:
     return FailureCurriculum(FaultCfg(**kw), env_default, ranges), env_default, ranges
 
 
-def _finish(cur: FailureCurriculum, scores: list[float], kind: int = 1, level: list[int] | None = None) -> None:
+def _finish(cur: FailureCurriculum, scores: list[float], kind: int = 1, level: int | None = None) -> None:
     """Record finished episodes with these scores, each with one faulty joint (kind 0: healthy),
-    drawn at the (q_cen, k_tau) range levels `level` (default: the curriculum's present ones)."""
+    drawn at the ranges of `level` (default: the curriculum's present one)."""
     n = len(scores)
     kinds = torch.zeros(n, 12, dtype=torch.long)
     kinds[:, 5] = kind
-    drawn = (cur.level if level is None else torch.tensor(level)).expand(n, 2)
+    drawn = (cur.level if level is None else torch.tensor(level)).expand(n)
     cur.record(kinds, torch.zeros(n, dtype=torch.bool), torch.tensor(scores), drawn)
 
 
@@ -183,7 +162,7 @@ def test_failure_curriculum_widens_only_past_the_threshold_by_the_stated_steps()
     assert not cur.update()  # no faulty episode has finished yet
     _finish(cur, [0.25, 0.75])  # mean 0.5: at the threshold is not past it
     assert not cur.update()
-    assert torch.equal(cur.q_low, default) and cur.k_low.item() == 0.25 and cur.level.tolist() == [0, 0]
+    assert torch.equal(cur.q_low, default) and cur.k_low.item() == 0.25 and cur.level.item() == 0
     _finish(cur, [0.9, 0.9])  # decayed sums: (1.0 x 0.95 + 1.8) / (2 x 0.95 + 2) = 0.705
     assert cur.success().item() == pytest.approx((1.0 * FALL_DECAY + 1.8) / (2 * FALL_DECAY + 2))
     assert cur.update()
@@ -205,41 +184,26 @@ def test_failure_curriculum_is_judged_by_faulty_episodes_of_the_present_ranges_o
     _finish(cur, [1.0] * 50, kind=0)  # healthy episodes, however good, do not widen it
     assert not cur.update() and cur.success().item() == 0.0
     _finish(cur, [0.9], kind=2)  # a weakened motor counts as a fault
-    assert cur.update() and cur.level.tolist() == [1, 1]
-    _finish(cur, [1.0] * 50, level=[0, 0])  # drawn from the ranges before the widening
-    assert not cur.update() and cur.level.tolist() == [1, 1]
+    assert cur.update() and cur.level.item() == 1
+    _finish(cur, [1.0] * 50, level=0)  # drawn from the ranges before the widening
+    assert not cur.update() and cur.level.item() == 1
     _finish(cur, [0.1, 0.2])  # the present ranges' episodes: falls that forgo most of their reward
-    _finish(cur, [1.0] * 50, level=[0, 0])
+    _finish(cur, [1.0] * 50, level=0)
     assert cur.success().item() == pytest.approx(0.15) and not cur.update()
     again, _, _ = _curriculum()
     again.load_state_dict(cur.state_dict())
-    assert again.level.tolist() == [1, 1] and again.success().item() == pytest.approx(cur.success().item())
-    # a checkpoint from before the two levels: one level for both ranges, one score
-    old = cur.state_dict() | {"level": 1, "score_sum": cur.score_sum[0], "score_count": cur.score_count[0]}
-    again.load_state_dict(old)
-    assert again.level.tolist() == [1, 1] and again.success().item() == pytest.approx(0.15)
-
-
-def test_per_kind_pacing_widens_each_range_by_its_own_faults():
-    cur, default, _ = _curriculum(pacing="per_kind")
-    _finish(cur, [0.9] * 4, kind=2)  # weakened motors that walk widen k_tau's range alone
-    _finish(cur, [0.1] * 4, kind=1)  # locked joints that fall keep q_cen's
-    assert cur.success().tolist() == pytest.approx([0.1, 0.9])
-    assert cur.update() and cur.level.tolist() == [0, 1]
-    assert torch.equal(cur.q_low, default) and cur.k_low.item() == pytest.approx(0.25 - 0.0125)
-    # the weakened episodes drawn before that widening no longer judge it; the locked ones still do
-    _finish(cur, [1.0] * 4, kind=2, level=[0, 0])
-    _finish(cur, [0.9] * 40, kind=1, level=[0, 1])
-    assert cur.update() and cur.level.tolist() == [1, 1]
-    torch.testing.assert_close(cur.q_low, default - 0.05)
-    assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
-    # a checkpoint of joint pacing resumed with per-kind pacing keeps its ranges, and scores afresh
-    joint, _, _ = _curriculum()
-    _finish(joint, [0.9])
-    assert joint.update()
-    cur.load_state_dict(joint.state_dict())
-    assert cur.level.tolist() == [1, 1] and cur.success().tolist() == [0.0, 0.0]
-    assert cur.k_low.item() == pytest.approx(0.25 - 0.0125)
+    assert again.level.item() == 1 and again.success().item() == pytest.approx(cur.success().item())
+    # a checkpoint of the retired two-level format (a level per range, a score per judged group):
+    # of joint pacing it goes on where it was; of per-kind pacing it scores afresh
+    joint = cur.state_dict() | {"level": torch.tensor([1, 1]), "score_sum": cur.score_sum[None],
+                                "score_count": cur.score_count[None]}
+    again.load_state_dict(joint)
+    assert again.level.item() == 1 and again.success().item() == pytest.approx(0.15)
+    per_kind = joint | {"score_sum": torch.tensor([0.3, 0.2]), "score_count": torch.tensor([2.0, 2.0])}
+    fresh, _, _ = _curriculum()
+    fresh.load_state_dict(per_kind)
+    assert fresh.level.item() == 1 and fresh.score_count.item() == 0.0
+    torch.testing.assert_close(fresh.q_low, cur.q_low)
 
 
 def test_full_k_range_share_trains_limp_motors_from_the_start_without_judging_the_curriculum():
@@ -276,12 +240,12 @@ def test_env_updates_the_failure_curriculum_at_most_once_per_interval():
     levels = []
     for a in random_actions(23, 4):
         env.step(a)
-        levels.append(env.faults.curriculum.level.tolist())
+        levels.append(env.faults.curriculum.level.item())
     changes = [t + 1 for t in range(1, len(levels)) if levels[t] != levels[t - 1]]
     # at 7 on the episodes of steps 0-5; the episodes drawn at step 5 ran at the old ranges, those
     # drawn at step 10 end at 15 and widen at the update of step 21
     assert changes == [7, 21]
-    assert levels[-1] == [2, 2]
+    assert levels[-1] == 2
     assert env.faults.curriculum.k_low.item() == pytest.approx(0.25 - 2 * 0.0125)
 
 
@@ -302,7 +266,7 @@ def test_env_never_widens_when_the_threshold_is_not_passed():
     env = FaultLocomotionEnv(cfg)
     for a in random_actions(30, 4):
         env.step(a)
-    assert env.faults.curriculum.level.tolist() == [0, 0]
+    assert env.faults.curriculum.level.item() == 0
     assert torch.equal(env.faults.curriculum.q_low, env.default_joint_pos)
 
 
@@ -324,7 +288,7 @@ def test_the_fall_rates_and_shortfalls_count_each_fault_age_and_resume():
     kind[torch.arange(1200), torch.arange(1200) % 12] = 1
     fell = torch.arange(1200) < 120
     score = torch.where(torch.arange(1200) % 12 == FL_CALF, 0.3, 0.9)
-    cur.record(kind, fell, score, torch.zeros(1200, 2, dtype=torch.long))
+    cur.record(kind, fell, score, torch.zeros(1200, dtype=torch.long))
     torch.testing.assert_close(cur.fall_rates()[0], torch.full((12,), 11 / 102))
     assert torch.equal(cur.fall_rates()[1], torch.full((12,), 0.5))  # no weakened episodes yet: the prior
     assert cur.shortfalls()[0, FL_CALF].item() == pytest.approx((100 - 30 + 1) / 102, rel=1e-5)  # float32 sums

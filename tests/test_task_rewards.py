@@ -177,18 +177,15 @@ def test_normal_leg_terms_ignore_the_faulty_leg_and_faulty_terms_ignore_normal_l
     assert torch.equal(R.faulty_leg_contact(env), torch.zeros(2))
 
 
-def test_faulty_leg_joint_motion_charges_the_pose_or_with_tracking_the_tracking_error():
+def test_faulty_leg_joint_motion_charges_the_faulty_legs_distance_from_the_default_pose():
     env = state(command=(0.5, 0.0, 0.0), faulty_leg=1)
-    # the faulty FR leg lifted: hip and thigh 0.3 and 0.6 rad off the default pose, on their targets
+    # the faulty FR leg lifted: hip and thigh 0.3 and 0.6 rad off the default pose
     env.joint_pos[:, 3:5] += torch.tensor([0.3, 0.6])
-    env.joint_targets[:, 3:5] = env.joint_pos[:, 3:5]
     torch.testing.assert_close(R.faulty_leg_joint_motion(env), torch.full((2,), 0.3**2 + 0.6**2))
-    assert torch.equal(R.faulty_leg_joint_motion(env, tracking=True), torch.zeros(2))
-    # its locked calf yields 0.2 rad past the lock's target under load: (0.2)^2 with tracking
-    env.joint_pos[0, 5] -= 0.2
-    value = R.faulty_leg_joint_motion(env, tracking=True)
-    assert value[0].item() == pytest.approx(0.04, rel=1e-5) and value[1] == 0
-    assert R.default_terms()["faulty_leg_joint_motion"].params == {"tracking": False}
+    env.joint_pos[0, 5] -= 0.2  # and the first robot's calf
+    env.joint_pos[:, 6] += 0.5  # a normal leg's motion costs nothing
+    lifted = 0.3**2 + 0.6**2
+    torch.testing.assert_close(R.faulty_leg_joint_motion(env), torch.tensor([lifted + 0.2**2, lifted]))
 
 
 def test_foot_clearance_at_the_desired_height_is_zero_even_while_swinging():
@@ -225,9 +222,8 @@ def _recording(terms: dict[str, R.RewardTerm], seen: dict[str, torch.Tensor]) ->
     return {name: R.RewardTerm(wrap(name, t.func), t.weight, t.params) for name, t in terms.items()}
 
 
-def test_step_reward_is_the_weighted_sum_times_dt_and_every_episode_sum_is_logged():
+def test_step_reward_is_the_weighted_sum_times_dt_clipped_at_zero_and_every_episode_sum_is_logged():
     cfg = task_cfg(4, episode_length=0.2)
-    cfg.rewards.only_positive = False
     weights = {name: t.weight for name, t in cfg.rewards.terms.items()}
     seen: dict[str, torch.Tensor] = {}
     cfg.rewards.terms = _recording(cfg.rewards.terms, seen)
@@ -236,8 +232,8 @@ def test_step_reward_is_the_weighted_sum_times_dt_and_every_episode_sum_is_logge
     for a in random_actions(10, 4):
         _, rewards, dones, extras = env.step(a)
         expected = sum(seen[name] * weights[name] * env.dt for name in weights)
-        torch.testing.assert_close(rewards, expected, rtol=1e-5, atol=1e-7)
-        totals += rewards
+        torch.testing.assert_close(rewards, expected.clamp(min=0), rtol=1e-5, atol=1e-7)
+        totals += expected  # the episode sums are of the terms, unclipped
         outweighed += expected < 0
         if dones.any():
             logs.append(extras["log"])
@@ -249,38 +245,3 @@ def test_step_reward_is_the_weighted_sum_times_dt_and_every_episode_sum_is_logge
     assert logged == pytest.approx(float(totals.mean()) / cfg.episode_length, rel=1e-4)
     # the share of each episode's steps whose penalties outweighed the rest, averaged over the envs
     assert 0 < float(log["Episode/outweighed_share"]) == pytest.approx(float(outweighed.mean()) / 10)
-
-
-def test_only_positive_clips_the_step_reward_at_zero():
-    env = FaultLocomotionEnv(task_cfg(8))
-    for a in random_actions(10, 8) * 3:
-        _, rewards, _, _ = env.step(a)
-        assert (rewards >= 0).all()
-
-
-def test_negative_sigma_scales_the_positive_terms_by_the_exponential_of_the_penalties():
-    cfg = task_cfg(8)
-    cfg.rewards.negative_sigma = 0.5
-    weights = {name: t.weight for name, t in cfg.rewards.terms.items()}
-    seen: dict[str, torch.Tensor] = {}
-    cfg.rewards.terms = _recording(cfg.rewards.terms, seen)
-    env = FaultLocomotionEnv(cfg)
-    outweighed = 0
-    for a in random_actions(10, 8) * 3:
-        _, rewards, _, _ = env.step(a)
-        values = torch.stack([seen[name] * weights[name] * env.dt for name in weights], 1)
-        positive, penalties = values.clamp(min=0).sum(1), values.clamp(max=0).sum(1)
-        torch.testing.assert_close(rewards, positive * torch.exp(penalties / (env.dt * 0.5)), rtol=1e-5, atol=1e-8)
-        # where the penalties outweigh the tracking the clip would pay 0 whatever they were;
-        # here the reward still falls with them
-        clipped = (positive + penalties < 0) & (positive > 0)
-        outweighed += int(clipped.sum())
-        assert (rewards[clipped] > 0).all() and (rewards[clipped] < positive[clipped]).all()
-    assert outweighed > 0  # random actions do outweigh the tracking: the case above was tried
-
-
-def test_bad_negative_sigma_settings_are_refused():
-    with pytest.raises(ConfigError, match="rewards.negative_sigma must be >= 0"):
-        apply_overrides(TaskCfg(), ["rewards.negative_sigma=-1"])
-    with pytest.raises(ConfigError, match="it needs rewards.only_positive=true"):
-        apply_overrides(TaskCfg(), ["rewards.negative_sigma=1", "rewards.only_positive=false"])

@@ -63,26 +63,18 @@ def test_bad_levels(terrain):
         TerrainCurriculum(terrain, num_envs=0)
 
 
-def test_by_fault_keeps_a_level_for_healthy_and_one_for_faulty_episodes(terrain):
-    curriculum = TerrainCurriculum(terrain, num_envs=2, by_fault=True)
+def test_its_levels_resume_from_a_checkpoint_of_as_many_envs(terrain):
+    curriculum = TerrainCurriculum(terrain, num_envs=2)
     ids = torch.arange(2)
-    healthy, faulty = torch.zeros(2, dtype=torch.bool), torch.ones(2, dtype=torch.bool)
-    for _ in range(3):  # three healthy episodes that walk far: three levels up
-        curriculum.update(ids, torch.full((2,), 3.0), torch.full((2,), 3.0))
-        curriculum.start(ids, healthy, healthy)
-    assert curriculum.levels.tolist() == [3, 3]
-    curriculum.start(ids, healthy, faulty)  # the first faulty episodes start where faulty ones left off
-    assert curriculum.levels.tolist() == [0, 0]
-    curriculum.update(ids, torch.tensor([3.0, 0.1]), torch.full((2,), 3.0))  # env 0 walks, env 1 falls
-    curriculum.start(ids, faulty, healthy)
-    assert curriculum.levels.tolist() == [3, 3]  # healthy episodes resume their own level
-    curriculum.start(ids, healthy, faulty)
-    assert curriculum.levels.tolist() == [1, 0]
-    restored = TerrainCurriculum(terrain, num_envs=2, by_fault=True)
+    curriculum.update(ids, torch.tensor([3.0, 3.0]), torch.full((2,), 3.0))  # both walk: one level up
+    curriculum.update(ids, torch.tensor([3.0, 0.1]), torch.full((2,), 3.0))  # env 1 falls: back down
+    assert curriculum.levels.tolist() == [2, 0]
+    restored = TerrainCurriculum(terrain, num_envs=2)
     restored.load_state_dict(curriculum.state_dict())
-    restored.start(ids, faulty, healthy)
-    assert restored.levels.tolist() == [3, 3]
-    shared = TerrainCurriculum(terrain, num_envs=2)
-    shared.level[:] = 3
-    shared.start(ids, healthy, faulty)  # without by_fault one level serves both
-    assert shared.levels.tolist() == [3, 3]
+    assert restored.levels.tolist() == [2, 0]
+    # a checkpoint of the retired per-fault levels: its present levels, the kept ones ignored
+    restored.load_state_dict({"level": torch.tensor([4, 5]), "kept": torch.tensor([[4, 1], [5, 2]])})
+    assert restored.levels.tolist() == [4, 5]
+    other = TerrainCurriculum(terrain, num_envs=3)
+    other.load_state_dict(curriculum.state_dict())  # of another number of envs: they start afresh
+    assert other.levels.tolist() == [0, 0, 0]

@@ -374,7 +374,7 @@ def test_loaded_checkpoint_acts_deterministically(tmp_path):
     (["--num-envs", "0"], ["num_envs"]),
     (["--experiment", "nosuch"], ["unknown experiment", "cpu", "paper"]),
     (["--set", "algorithm.mixed_precision=fast"], ["mixed_precision", "off, on, auto"]),
-    (["--set", "task.faults.pacing=apart"], ["faults.pacing", "joint, per_kind"]),
+    (["--set", "task.faults.pacing=per_kind"], ["--set sets task.faults.pacing=per_kind", "no longer has", "joint"]),
     (["--set", "algorithm.ppo.num_learning_epochs=0"], ["algorithm.ppo.num_learning_epochs", "> 0", "got 0"]),
     (["--set", "algorithm.ppo.gamma=1.5"], ["algorithm.ppo.gamma", "[0, 1]"]),
     (["--set", "algorithm.ppo.schedule=adaptiv"], ["algorithm.ppo.schedule", "adaptive, fixed"]),

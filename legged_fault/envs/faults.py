@@ -11,12 +11,11 @@ from dataclasses import dataclass, field
 
 import torch
 
-from legged_fault.config import ConfigError, check_choice, check_positive, check_share, named_weights
+from legged_fault.config import ConfigError, check_positive, check_share, named_weights
 from legged_fault.envs.robot import JOINT_NAMES, joint_index
 
 FAULT_KINDS = ("locked", "weakened")
 HEALTHY, LOCKED, WEAKENED = 0, 1, 2
-PACINGS = ("joint", "per_kind")
 
 
 @dataclass
@@ -35,9 +34,6 @@ class FaultCfg:
     k_max: float = 0.25
     reward_threshold: float = 0.6
     update_interval: int = 24  # policy steps between updates: one rsl-rl iteration at its default
-    # "joint" (paper): one test of all faulty episodes widens both ranges; "per_kind": the locked
-    # episodes widen the q_cen ranges and the weakened ones the k_tau range, each on its own
-    pacing: str = "joint"
     # beyond the paper: this share of the envs draws its weakened motors' k_tau from U(0, k_max)
     # whatever the curriculum's k_L, so limp motors are trained on from the start; those motors do
     # not judge the curriculum
@@ -60,7 +56,6 @@ class FaultCfg:
                               f"got {self.max_faulty_joints}")
         if not 0.0 <= self.onset[0] <= self.onset[1]:
             raise ConfigError(f"faults.onset must be (min, max) with 0 <= min <= max, got {self.onset}")
-        check_choice("faults.pacing", self.pacing, PACINGS)
         for name in ("lock_threshold", "update_interval"):
             check_positive(f"faults.{name}", getattr(self, name))
 
@@ -132,20 +127,18 @@ class FailureCurriculum:
         self.q_low = default_pos.clone() if cfg.curriculum else self.q_min.clone()
         self.q_high = default_pos.clone() if cfg.curriculum else self.q_max.clone()
         self.k_low = torch.tensor(start)
-        self.level = torch.zeros(2, dtype=torch.long)  # widenings so far of the q_cen and of the k_tau ranges
+        self.level = torch.tensor(0)  # widenings so far: one test of all faulty episodes widens both ranges (paper)
         self.joint_weights = torch.tensor(cfg.joint_weights)  # of each joint in the faulty-joint draw
         # decayed counts of finished episodes with each (locked, weakened) x joint fault, of their
         # falls, and the sum of their scores
         self.episodes, self.falls, self.scores = torch.zeros(2, 12), torch.zeros(2, 12), torch.zeros(2, 12)
-        # decayed sum and count of the scores of the faulty episodes drawn at the present level, one
-        # pair per judged group: all faults together (joint pacing) or (locked, weakened)
-        groups = 1 if cfg.pacing == "joint" else 2
-        self.score_sum, self.score_count = torch.zeros(groups), torch.zeros(groups)
+        # decayed sum and count of the scores of the faulty episodes drawn at the present level
+        self.score_sum, self.score_count = torch.tensor(0.0), torch.tensor(0.0)
 
     def record(self, kind: torch.Tensor, fell: torch.Tensor, score: torch.Tensor, drawn_level: torch.Tensor) -> None:
         """Count finished episodes: (n, 12) fault kinds they ran with, (n,) whether they fell, their
-        task reward as a share of the most a full episode earns, and the (n, 2) levels of the q_cen
-        and k_tau ranges their faults were drawn at. Only the episodes of the present ranges judge
+        task reward as a share of the most a full episode earns, and the (n,) level of the ranges
+        their faults were drawn at (-1: of none). Only the episodes of the present ranges judge
         them: episodes drawn before the last widening would let the ranges run ahead of what the
         policy has been tried on."""
         faulty = torch.stack([kind == LOCKED, kind == WEAKENED]).float()  # (2, n, 12), on the env's device
@@ -153,17 +146,12 @@ class FailureCurriculum:
         falls, scores = torch.einsum("knj,nc->ckj", faulty, torch.stack([fell.float(), score.float()], 1)).cpu()
         self.falls += falls
         self.scores += scores
-        has = faulty.amax(2).T.bool()  # (n, 2): a locked joint, a weakened motor
-        present = drawn_level == self.level.to(drawn_level.device)
-        judged = has & present
-        if self.cfg.pacing == "joint":  # one group: every fault of the episode from the present ranges
-            judged = judged.any(1, keepdim=True) & ~(has & ~present).any(1, keepdim=True)
-        judged = judged.float()  # a mask, not an index: no extra device sync
-        self.score_sum += (score[:, None] * judged).sum(0).cpu()
-        self.score_count += judged.sum(0).cpu()
+        judged = ((kind != HEALTHY).any(1) & (drawn_level == self.level.to(drawn_level.device))).float()
+        self.score_sum += (score * judged).sum().cpu()  # a mask, not an index: no extra device sync
+        self.score_count += judged.sum().cpu()
 
     def success(self) -> torch.Tensor:
-        """The faulty episodes' mean score at the present level, per judged group (0 before one has finished)."""
+        """The faulty episodes' mean score at the present level (0 before one has finished)."""
         return torch.where(self.score_count > 0, self.score_sum / self.score_count.clamp(min=1e-12), 0.0)
 
     def fall_rates(self) -> torch.Tensor:
@@ -175,21 +163,18 @@ class FailureCurriculum:
         return (self.episodes - self.scores + 1.0) / (self.episodes + 2.0)
 
     def update(self) -> bool:
-        """Age the counts; widen each range once whose faulty episodes of the present level passed the threshold."""
+        """Age the counts; widen the ranges once if the faulty episodes of the present level passed the threshold."""
         for count in (self.episodes, self.falls, self.scores, self.score_sum, self.score_count):
             count.mul_(FALL_DECAY)
-        passed = (self.score_count > 0) & (self.success() > self.cfg.reward_threshold)
-        if not self.cfg.curriculum or not passed.any():
+        passed = bool(self.score_count > 0) and bool(self.success() > self.cfg.reward_threshold)
+        if not self.cfg.curriculum or not passed:
             return False
-        widen_q, widen_k = passed.expand(2).tolist()  # joint pacing: its one group widens both
-        if widen_q:
-            self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
-            self.q_high = torch.minimum(self.q_high + self.cfg.delta_q, self.q_max)
-        if widen_k:
-            self.k_low = torch.clamp(self.k_low - self.cfg.delta_k, min=0.0)
-        self.level += torch.tensor([widen_q, widen_k])
-        self.score_sum[passed] = 0.0
-        self.score_count[passed] = 0.0
+        self.q_low = torch.maximum(self.q_low - self.cfg.delta_q, self.q_min)
+        self.q_high = torch.minimum(self.q_high + self.cfg.delta_q, self.q_max)
+        self.k_low = torch.clamp(self.k_low - self.cfg.delta_k, min=0.0)
+        self.level += 1
+        self.score_sum.zero_()
+        self.score_count.zero_()
         return True
 
     def state_dict(self) -> dict:
@@ -200,15 +185,16 @@ class FailureCurriculum:
     def load_state_dict(self, state: dict) -> None:
         self.q_low, self.q_high = state["q_low"].clone(), state["q_high"].clone()
         self.k_low = state["k_low"].clone()
-        self.level = torch.as_tensor(state["level"]).expand(2).clone()  # older checkpoints: one shared level
+        # checkpoints of the retired per-kind pacing: a level per range, the q_cen one first
+        self.level = torch.as_tensor(state["level"]).reshape(-1)[0].clone()
         if "falls" in state:  # checkpoints from before the weighted draw start it from the prior
             self.episodes, self.falls = state["episodes"].clone(), state["falls"].clone()
             # from before the shortfall: its episodes at the prior's score
             self.scores = state["scores"].clone() if "scores" in state else 0.5 * self.episodes
-        # checkpoints from before the faulty-episode score, or of the other pacing, start it empty
-        if "score_sum" in state and state["score_sum"].reshape(-1).shape == self.score_sum.shape:
-            self.score_sum = state["score_sum"].reshape(-1).clone()
-            self.score_count = state["score_count"].reshape(-1).clone()
+        # checkpoints from before the faulty-episode score, or of per-kind pacing, start it empty
+        if "score_sum" in state and state["score_sum"].numel() == 1:
+            self.score_sum = state["score_sum"].reshape(()).clone()
+            self.score_count = state["score_count"].reshape(()).clone()
 
 
 class JointFaults:
@@ -229,7 +215,7 @@ class JointFaults:
         self.hold = torch.zeros(n, 12, dtype=torch.bool, device=dev)
         self.onset = torch.zeros(n, device=dev)
         self.active = torch.zeros(n, dtype=torch.bool, device=dev)
-        self.drawn_level = torch.zeros(n, 2, dtype=torch.long, device=dev)  # curriculum levels of each draw
+        self.drawn_level = torch.zeros(n, dtype=torch.long, device=dev)  # the curriculum level of each draw
 
     @property
     def faulty(self) -> torch.Tensor:
@@ -265,7 +251,7 @@ class JointFaults:
         """New episodes' faults: `scenario`'s, or drawn from the curriculum's ranges (None)."""
         n, dev = len(env_ids), self.kind.device
         kind, q_cen, k_tau, hold = self._scenario_state(scenario or FaultScenario(), n)
-        drawn = self.curriculum.level.to(dev).expand(n, 2).clone()  # the range levels they are drawn at
+        drawn = self.curriculum.level.to(dev).expand(n).clone()  # the level of the ranges they are drawn at
         if scenario is not None:
             onset = torch.full((n,), scenario.onset, device=dev)
         else:
@@ -288,7 +274,7 @@ class JointFaults:
             if cfg.full_k_range_share > 0:  # drawn only when asked, so the default keeps its random stream
                 full = u(n) < cfg.full_k_range_share
                 k_low = torch.where(full[:, None], 0.0, k_low)
-                drawn[full, 1] = -1  # of no level: they never judge the k_tau range
+                drawn[full & (kind == WEAKENED).any(1)] = -1  # of no level: they never judge the ranges
             k_tau = torch.where(kind == WEAKENED, k_low + (cfg.k_max - k_low) * u(n, 12), k_tau)
             onset = cfg.onset[0] + (cfg.onset[1] - cfg.onset[0]) * u(n)
         self.kind[env_ids], self.q_cen[env_ids], self.k_tau[env_ids] = kind, q_cen, k_tau

@@ -71,8 +71,6 @@ class TaskCfg:
     standing_foot_z: float = -0.26  # m
     spawn_xy_noise: float = 0.5  # m around the tile centre, inside its 2 m platform
     max_init_level: int = 0
-    # beyond the paper: faulty episodes climb terrain levels of their own (envs/terrain_curriculum.py)
-    terrain_levels_by_fault: bool = False
     auto_reset: bool = True  # reset finished envs inside step (rsl-rl); the gymnasium adapter resets itself
     sim: SimCfg = field(default_factory=task_sim)
     terrain: TerrainCfg = field(default_factory=TerrainCfg)
@@ -106,8 +104,7 @@ class FaultLocomotionEnv(VecEnv):
         self.hip_xy = torch.tensor(
             [[0.1881 * sx, 0.12675 * sy] for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1))], device=dev
         )  # each leg's vertical line at the default pose: hip joint x, thigh joint y (docs/go1.md)
-        self.curriculum = TerrainCurriculum(self.terrain, n, cfg.max_init_level, cfg.seed, dev,
-                                            cfg.terrain_levels_by_fault)
+        self.curriculum = TerrainCurriculum(self.terrain, n, cfg.max_init_level, cfg.seed, dev)
         self.commands = VelocityCommands(cfg.commands, n, dev, self._gen)
         self.faults = JointFaults(cfg.faults, self.sim, self.default_joint_pos, self.joint_ranges, self._gen)
         self.pushes = Pushes(cfg.pushes, n, dev, self._gen)
@@ -283,12 +280,7 @@ class FaultLocomotionEnv(VecEnv):
         self.episode_sums += values
         total = values.sum(1)
         self.episode_outweighed += total < 0  # the steps the clip pays 0, whatever their penalties
-        if cfg.negative_sigma > 0:  # only with only_positive (RewardCfg)
-            penalties = values.clamp(max=0.0).sum(1) / (self.dt * cfg.negative_sigma)
-            total = values.clamp(min=0.0).sum(1) * torch.exp(penalties)
-        elif cfg.only_positive:
-            total = total.clamp(min=0.0)
-        return total
+        return total.clamp(min=0.0)  # legged_gym's only_positive_rewards
 
     def _observe_all(self, rows: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Every observation group of all envs, or of some rows."""
@@ -346,7 +338,6 @@ class FaultLocomotionEnv(VecEnv):
         """Start new episodes for env_ids; the caller refreshes the task state afterwards."""
         n = len(env_ids)
         log = {}
-        was_faulty = self.faults.faulty[env_ids]
         if self._steps > 0:
             log = self._episode_log(env_ids)
             walked = (self.base_pos[env_ids, :2] - self.spawn_xy[env_ids]).norm(dim=1)
@@ -357,12 +348,10 @@ class FaultLocomotionEnv(VecEnv):
             task = self.episode_sums[env_ids][:, self._task_terms].sum(1)
             score = task / (self.task_reward_max * self.max_episode_length)
             self.faults.curriculum.record(self.faults.kind[env_ids], fell, score, self.faults.drawn_level[env_ids])
-        # the faults are drawn before the spawn is placed, so that they can pick its terrain level
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
         self.commands.resample(env_ids)
         self.pushes.reset(env_ids)  # the simulator takes the forces with the next step's targets
         self.faults.sample(env_ids)
-        self.curriculum.start(env_ids, was_faulty, self.faults.faulty[env_ids])
         origin = self.curriculum.origins(env_ids)
         qpos, qvel = self.sim.standing_state(n)
         xy = origin[:, :2] + self.cfg.spawn_xy_noise * (2 * u[:, :2] - 1)
@@ -399,11 +388,7 @@ class FaultLocomotionEnv(VecEnv):
         cur = self.faults.curriculum
         log["Curriculum/fault_q_range"] = (cur.q_high - cur.q_low).mean()
         log["Curriculum/fault_k_low"] = cur.k_low.clone()
-        success = cur.success()
-        if cur.cfg.pacing == "joint":
-            log["Curriculum/fault_success"] = success[0]
-        else:
-            log["Curriculum/fault_success_locked"], log["Curriculum/fault_success_weakened"] = success
+        log["Curriculum/fault_success"] = cur.success()
         log["Faults/faulty_fraction"] = faulty.float().mean()
         can_fail = cur.joint_weights > 0
         rates, shortfalls = cur.fall_rates()[:, can_fail], cur.shortfalls()[:, can_fail]

@@ -2,7 +2,7 @@
 
 Each term is a small function of the task state returning (N,) raw values; its weight lives
 in RewardCfg. As in legged_gym (which DreamWaQ's weights assume), the step reward is
-sum_i w_i r_i dt.
+sum_i w_i r_i dt, clipped at 0.
 """
 
 from __future__ import annotations
@@ -12,8 +12,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import torch
-
-from legged_fault.config import ConfigError
 
 # --- task: velocity tracking (legged_gym's exponential kernels) ---
 
@@ -94,15 +92,9 @@ def raibert(env, gait_period: float = 0.6) -> torch.Tensor:
     return (error * env.normal_legs).sum(1)
 
 
-def faulty_leg_joint_motion(env, tracking: bool = False) -> torch.Tensor:
-    """sum_f (q - q_def)^2 over the joints of a faulty leg: it stays near the default pose.
-
-    With `tracking`, (q - q_des)^2, q_des the PD's target after a lock's clip (the other reading of
-    Table I's q^{f,des}): a locked joint yields and a weak motor lags under load, so the policy is
-    asked to unload the faulty leg, and lifting it with its healthy joints costs nothing.
-    """
-    reference = env.joint_targets if tracking else env.default_joint_pos
-    return ((env.joint_pos - reference).square() * env.faulty_leg_joints).sum(1)
+def faulty_leg_joint_motion(env) -> torch.Tensor:
+    """sum_f (q - q_def)^2 over the joints of a faulty leg: it stays near the default pose."""
+    return ((env.joint_pos - env.default_joint_pos).square() * env.faulty_leg_joints).sum(1)
 
 
 def faulty_leg_contact(env, threshold: float = 1.0) -> torch.Tensor:
@@ -158,17 +150,6 @@ def default_terms() -> dict[str, RewardTerm]:
 
 @dataclass
 class RewardCfg:
+    # the step reward is their sum clipped at 0, legged_gym's only_positive_rewards; the lab notebook
+    # tried it unclipped and Ji et al. (2022)'s exp(penalties) in the clip's place, keeping neither
     terms: dict[str, RewardTerm] = field(default_factory=default_terms)
-    only_positive: bool = True  # legged_gym's default: clip the step reward at 0 (early training)
-    # > 0: keep the step reward positive the way Ji et al. (2022) do instead of clipping it: the
-    # positive terms' sum times exp(penalties' sum / negative_sigma), both per second, so the
-    # penalties still count where they outweigh the tracking (a clipped step teaches nothing);
-    # 0: the clip. It replaces the clip, so it needs only_positive.
-    negative_sigma: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.negative_sigma < 0:
-            raise ConfigError(f"rewards.negative_sigma must be >= 0 (0: clip at 0), got {self.negative_sigma}")
-        if self.negative_sigma > 0 and not self.only_positive:
-            raise ConfigError("rewards.negative_sigma > 0 keeps the reward positive in place of the clip: "
-                              "it needs rewards.only_positive=true (or set negative_sigma=0)")

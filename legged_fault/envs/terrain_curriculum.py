@@ -3,10 +3,6 @@
 At each reset an env moves up a level if it walked more than half a tile, down if it covered less
 than half its commanded distance; an env promoted past the top level gets a random level, so the
 best robots keep revisiting the whole range instead of piling up on the last row.
-
-Beyond the paper, `by_fault` keeps two levels per env, one climbed by its healthy episodes and one
-by its faulty ones: without it a faulty episode starts where the env's healthy walking has brought
-it (in the CPU experiment half its episodes are healthy), on ground its faulty walking never earned.
 """
 
 from __future__ import annotations
@@ -27,7 +23,7 @@ class TerrainCurriculum:
     """
 
     def __init__(self, terrain: Terrain, num_envs: int, max_init_level: int = 0, seed: int = 0,
-                 device: torch.device | str = "cpu", by_fault: bool = False) -> None:
+                 device: torch.device | str = "cpu") -> None:
         if num_envs < 1:
             raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
         check_level(max_init_level, terrain.num_levels)
@@ -37,9 +33,7 @@ class TerrainCurriculum:
         self._generator = torch.Generator().manual_seed(seed)  # on the CPU: draws are then the same on any device
         self._tile_origin = torch.as_tensor(terrain.tile_origin, dtype=torch.float32, device=self.device)
         self.column = (torch.arange(num_envs) * terrain.num_columns // num_envs).to(self.device)
-        self.level = self._draw(num_envs, max_init_level + 1)  # of each env's present episode
-        # by_fault: the level each env keeps for its (healthy, faulty) episodes; the present one is in use
-        self.kept = self.level[:, None].repeat(1, 2) if by_fault else None
+        self.level = self._draw(num_envs, max_init_level + 1)
 
     def place(self, env_ids: torch.Tensor, max_level: int, seed: int) -> None:
         """Give envs `env_ids` the columns and levels (0..max_level, from a generator of `seed`)
@@ -50,8 +44,6 @@ class TerrainCurriculum:
         self.column[env_ids] = (torch.arange(n) * num_columns // n).to(self.device)
         draw = torch.Generator().manual_seed(seed)
         self.level[env_ids] = torch.randint(0, max_level + 1, (n,), generator=draw).to(self.device)
-        if self.kept is not None:
-            self.kept[env_ids] = self.level[env_ids, None]
 
     def _draw(self, n: int, high: int) -> torch.Tensor:
         return torch.randint(0, high, (n,), generator=self._generator).to(self.device)
@@ -82,27 +74,14 @@ class TerrainCurriculum:
         level = torch.where(past_top, self._draw(len(env_ids), self.num_levels), level.clamp(min=0))
         self.level[env_ids] = level
 
-    def start(self, env_ids: torch.Tensor, was_faulty: torch.Tensor, faulty: torch.Tensor) -> None:
-        """By fault: keep the level the finished episodes reached as their condition's, and start the
-        new ones on the level of theirs (bool (n,) each). Without by_fault the level is shared."""
-        if self.kept is None:
-            return
-        env_ids = env_ids.to(self.device)
-        self.kept[env_ids, was_faulty.long().to(self.device)] = self.level[env_ids]
-        self.level[env_ids] = self.kept[env_ids, faulty.long().to(self.device)]
-
     def state_dict(self) -> dict:
-        return {"level": self.level.clone(), "kept": None if self.kept is None else self.kept.clone()}
+        return {"level": self.level.clone()}
 
     def load_state_dict(self, state: dict) -> None:
-        """Levels of another number of envs are ignored; without kept levels in `state` (a shared
-        curriculum's), each env keeps its present level for both conditions."""
-        if state["level"].shape != self.level.shape:
-            return
-        self.level[:] = state["level"].to(self.device)
-        if self.kept is not None:
-            kept = state.get("kept")
-            self.kept[:] = self.level[:, None] if kept is None else kept.to(self.device)
+        """Levels of another number of envs are ignored (checkpoints of the retired per-fault levels
+        also hold `kept`, which the shared level replaces)."""
+        if state["level"].shape == self.level.shape:
+            self.level[:] = state["level"].to(self.device)
 
 
 __all__ = ["TerrainCurriculum"]
