@@ -1,7 +1,8 @@
 # The CPU-sized DreamFLEX experiment: what `legged-fault train` runs with no arguments.
-# 1024 envs for 850 iterations, sized for a 2-core laptop (docs/lab_notebook/training_on_a_cpu.md).
-# The hour goes to the ground its bar is measured on: smooth slopes, rough ground and fractal
-# noise (no stairs or discrete blocks; experiments/paper.yaml trains on all five kinds).
+# 1024 envs for 850 iterations, sized for a 2-core laptop (docs/lab_notebook/training_on_a_cpu.md):
+# about an hour on a 2-core Zen 5 with bfloat16, about two on a float32-only one. The time goes to
+# the ground its bar is measured on: smooth slopes, rough ground and fractal noise (no stairs or
+# discrete blocks; experiments/paper.yaml trains on all five kinds).
 variant: dreamflex
 max_iterations: 850
 log_dir: runs/dreamflex_cpu
@@ -9,6 +10,10 @@ algorithm:
   # bfloat16 updates where the CPU multiplies it natively, AMX or AVX512-BF16 (1.2-1.4x faster
   # iterations, the same learning curve: docs/training.md, "Mixed precision"); float32 elsewhere
   mixed_precision: auto
+  # every minibatch with its left-right mirror image, so that a limp left motor teaches the right
+  # one: Table III's limp mean 0.547 -> 0.408 on two seeds, at 1.6-1.9x the time per iteration
+  # (docs/lab_notebook/limp_motors.md, step (c2))
+  mirror_augmentation: true
   model:
     # the critic at half the actor's width (the paper sizes only the actor): the update's largest
     # network, so 1.3x cheaper iterations, learning per iteration as the 512-256-128 critic does
@@ -22,6 +27,12 @@ task:
     # "Commands"): the whole bar at 850 iterations on three seeds of four (at 700 on two), the box
     # alone on none of four at 700
     forward_share: 0.5
+  faults:
+    # more weakened motors, and half the envs drawing k_tau ~ U(0, 0.25) from the start, so that
+    # limp motors are trained on before the failure curriculum reaches k = 0 (limp survival 0.475 ->
+    # 0.52, limp mean 0.576 -> 0.547, the locked one unchanged: docs/lab_notebook/limp_motors.md, step (c1))
+    locked_probability: 0.3
+    full_k_range_share: 0.5
   terrain:
     preset: curriculum
     # column shares in the order smooth, rough, discrete, stairs, fractal
