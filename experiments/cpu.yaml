@@ -11,7 +11,7 @@ algorithm:
   # iterations, the same learning curve: docs/training.md, "Mixed precision"); float32 elsewhere
   mixed_precision: auto
   # every minibatch with its left-right mirror image, so that a limp left motor teaches the right
-  # one: Table III's limp mean 0.547 -> 0.408 on two seeds, at 1.6-1.9x the time per iteration
+  # one: Table III's limp mean 0.547 -> 0.408 on two seeds, at 1.7-2.0x the time per iteration
   # (docs/lab_notebook/limp_motors.md, step (c2))
   mirror_augmentation: true
   model:

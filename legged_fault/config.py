@@ -83,26 +83,26 @@ def field_names(cfg: Any) -> list[str]:
     return [f.name for f in dataclasses.fields(cfg)] if dataclasses.is_dataclass(cfg) else []
 
 
-def _parse(text: str, current: Any) -> Any:
-    """Parse a command-line value into the type of the field it replaces."""
+def parse_value(key: str, text: str, current: Any) -> Any:
+    """Parse a command-line value for `key` into the type of the value it replaces."""
     kind = type(current)
     if isinstance(current, bool):
         if text.lower() in ("1", "true", "yes", "on"):
             return True
         if text.lower() in ("0", "false", "no", "off"):
             return False
-        raise ConfigError(f"expected a boolean (true/false), got {text!r}")
+        raise ConfigError(f"{key}: expected a boolean (true/false), got {text!r}")
     if isinstance(current, (int, float)) and not isinstance(current, bool):
         try:
             return kind(text)
         except ValueError:
-            raise ConfigError(f"expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+            raise ConfigError(f"{key}: expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
     if isinstance(current, tuple):
         parts = [p for p in text.strip("()[] ").split(",") if p.strip()]
         try:
             return tuple(type(c)(p) for c, p in zip(current, parts, strict=True))
         except (ValueError, TypeError):
-            raise ConfigError(f"expected {len(current)} comma-separated values, got {text!r}") from None
+            raise ConfigError(f"{key}: expected {len(current)} comma-separated values, got {text!r}") from None
     return text
 
 
@@ -138,10 +138,7 @@ def override(cfg: Any, key: str, value: Any) -> None:
     if isinstance(current, tuple) and isinstance(value, list):  # from YAML
         value = tuple(value)
     if isinstance(value, str) and not isinstance(current, str):
-        try:
-            value = _parse(value, current)
-        except ConfigError as exc:
-            raise ConfigError(f"{key}: {exc}") from None
+        value = parse_value(key, value, current)
     if isinstance(node, dict):
         node[last] = value
     elif value != current:

@@ -23,7 +23,16 @@ import yaml
 import legged_fault
 from legged_fault import EXPERIMENTS
 from legged_fault.atomic_io import write_atomic
-from legged_fault.config import ConfigError, apply_overrides, field_names, flatten, lookup, override, to_plain
+from legged_fault.config import (
+    ConfigError,
+    apply_overrides,
+    field_names,
+    flatten,
+    lookup,
+    override,
+    parse_value,
+    to_plain,
+)
 from legged_fault.envs.locomotion_env import TaskCfg
 from legged_fault.runners.kickstart import KickstartCfg
 from legged_fault.runners.variants import AlgorithmCfg, check_variant, history_length, phases, train_cfg, use_bfloat16
@@ -134,11 +143,12 @@ def _drop_retired(settings: dict, source: str, derived_too: bool = True) -> dict
     other than the one this version runs is refused."""
     retired = {key for key, value in RETIRED_KEYS.items() if derived_too or value is not None}
     for key in retired & settings.keys():
-        value = settings[key]
-        value = yaml.safe_load(value) if isinstance(value, str) else value  # --set's text, as YAML reads it
-        if RETIRED_KEYS[key] is not None and value != RETIRED_KEYS[key]:
+        value, always = settings[key], RETIRED_KEYS[key]
+        if isinstance(value, str) and always is not None:  # --set's text, read as a value of its type
+            value = parse_value(key, value, always)
+        if always is not None and value != always:
             raise ConfigError(f"{source} sets {key}={value}, a setting this version no longer has (it always runs "
-                              f"{RETIRED_KEYS[key]}): remove it, or use the version that has it (a run's "
+                              f"{always}): remove it, or use the version that has it (a run's "
                               "version.txt names its commit)")
     return {key: value for key, value in settings.items() if key not in retired}
 

@@ -417,6 +417,11 @@ def test_a_resume_derives_the_task_settings_from_the_changed_sources(tmp_path):
     earlier_version("false")  # at another: a resume could not reproduce it
     with pytest.raises(ConfigError, match="straight_commands_climb=False, a setting this version no longer"):
         load_experiment(old, given=())
+    # under --set, its text is read as a value of its type: "on" is the clip this version always runs
+    earlier_version("true")
+    assert load_experiment(old, {"task.rewards.only_positive": "on"}, given=()).task.sim.num_envs == 16
+    with pytest.raises(ConfigError, match="sets task.rewards.only_positive=False, a setting this version no longer"):
+        load_experiment(old, {"task.rewards.only_positive": "off"}, given=())
 
 
 def test_every_experiment_sets_its_own_iteration_count(tmp_path):
