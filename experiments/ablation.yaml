@@ -1,11 +1,16 @@
 # The paper's comparison (Fig. 5, Table III) on the default recipe: every variant, three seeds, each
-# trained as `legged-fault train` trains the default (experiments/cpu.yaml: 1024 envs, 850 iterations,
-# its terrain; kim's teacher and student 850 each), then measured with the Table III protocol.
+# trained as `legged-fault train` trains the default (experiments/cpu.yaml: 1024 envs, 1700 iterations,
+# its terrain; kim's teacher and student 1700 each), then measured with the Table III protocol.
 # `legged-fault sweep experiments/ablation.yaml` trains into runs/ablation/<variant>/seed_<k> and writes
 # runs/ablation/summary.md; `legged-fault report runs/ablation --out results` the results folder.
-# A run of the default already trained on a seed is copied in (runs/dreamflex_cpu ->
-# runs/ablation/dreamflex/seed_0) and reused, not trained again.
+# A run of the default already trained on a seed with the same settings is copied in
+# (runs/dreamflex_cpu -> runs/ablation/dreamflex/seed_0) and reused, not trained again.
 extends: cpu
+algorithm:
+  # float32 updates on every CPU, so that no variant's table depends on the machine's bfloat16
+  # (the default's `auto`), and the float32 runs of the limp-motor study are this sweep's dreamflex
+  # seeds 0 and 1 (docs/lab_notebook/ablations.md)
+  mixed_precision: 'off'
 sweep:
   variants: [dreamflex, no_fault_vector, no_modulation, oracle, ftnet, kim]
   seeds: [0, 1, 2]

@@ -1,10 +1,14 @@
 # The CPU-sized DreamFLEX experiment: what `legged-fault train` runs with no arguments.
-# 1024 envs for 850 iterations, sized for a 2-core laptop (docs/lab_notebook/training_on_a_cpu.md):
-# about an hour on a 2-core Zen 5 with bfloat16, about two on a float32-only one. The time goes to
-# the ground its bar is measured on: smooth slopes, rough ground and fractal noise (no stairs or
+# 1024 envs, sized for a 2-core laptop (docs/lab_notebook/training_on_a_cpu.md): about two hours on
+# a 2-core Zen 5 with bfloat16, an estimated 3.6-5.4 on a float32-only one. The time goes to the
+# ground its bar is measured on: smooth slopes, rough ground and fractal noise (no stairs or
 # discrete blocks; experiments/paper.yaml trains on all five kinds).
 variant: dreamflex
-max_iterations: 850
+# 1700 iterations, so that the failure curriculum reaches limp motors (k = 0, near iteration 1400)
+# and trains on them: Table III's limp mean 0.408 at 850 -> 0.206 at 1700 on two seeds, the locked
+# one 0.122 -> 0.125 (docs/lab_notebook/limp_motors.md, step (c3)). `--max-iterations 850` halves
+# the time for (c2)'s table.
+max_iterations: 1700
 log_dir: runs/dreamflex_cpu
 algorithm:
   # bfloat16 updates where the CPU multiplies it natively, AMX or AVX512-BF16 (1.2-1.4x faster
