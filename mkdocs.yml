@@ -41,3 +41,4 @@ nav:
       - Throughput of training: lab_notebook/throughput.md
       - What was tried on 2 cores: lab_notebook/cpu_runs.md
       - "Limp motors: walking on three legs": lab_notebook/limp_motors.md
+      - The ablations: lab_notebook/ablations.md

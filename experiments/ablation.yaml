@@ -1,4 +1,4 @@
-# The paper's comparison (Fig. 5, Table III) on the default recipe: every variant, three seeds, each
+# The paper's comparison (Fig. 5, Table III) on the default recipe: every variant, each
 # trained as `legged-fault train` trains the default (experiments/cpu.yaml: 1024 envs, 1700 iterations,
 # its terrain; kim's teacher and student 1700 each), then measured with the Table III protocol.
 # `legged-fault sweep experiments/ablation.yaml` trains into runs/ablation/<variant>/seed_<k> and writes
@@ -14,4 +14,7 @@ algorithm:
 sweep:
   variants: [dreamflex, no_fault_vector, no_modulation, oracle, ftnet, kim]
   seeds: [0, 1, 2]
+  # the baselines on one seed (kim trains twice: teacher and student), so that the ablations' third
+  # seeds come before them; list more here to add them
+  seeds_by_variant: {oracle: [0], ftnet: [0], kim: [0]}
   out: runs/ablation

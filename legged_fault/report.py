@@ -85,8 +85,9 @@ def evaluated_runs(folder: Path, record: dict) -> dict[str, list[int]]:
     variants in the sweep's order; a run measured before it trained on is one error line, a variant
     with no measured run a note."""
     runs: dict[str, list[int]] = {}
+    seeds = record["seeds"]  # variant -> its seeds (a list, for every variant, in the records of older versions)
     for variant in record["variants"]:
-        for seed in sorted(record["seeds"]):
+        for seed in sorted(seeds[variant] if isinstance(seeds, dict) else seeds):
             run = run_dir(folder, variant, seed)
             if not (run / "ate.json").is_file():
                 continue

@@ -1,7 +1,8 @@
 """`legged-fault sweep experiments/NAME.yaml`: variants x seeds, trained, then measured as Table III.
 
 The YAML holds TrainCfg overrides (`extends: cpu`: the default recipe) and a `sweep` section:
-`variants`, `seeds`, `out` (the root folder) and, optional, `eval`: keyword overrides of
+`variants`, `seeds`, `out` (the root folder) and, optional, `seeds_by_variant` (variant -> its own
+seeds, for the variants that train other seeds than `seeds`) and `eval`: keyword overrides of
 evaluate_ate's protocol (ate.EVAL_OPTIONS; none: the Table III protocol). Each run trains into
 out/<variant>/seed_<k>, seed by seed (every variant's first seed before any second); a run that
 already finished is skipped and a partial one resumed, so a killed sweep picks up where it stopped.
@@ -52,6 +53,12 @@ SEED_METRICS = {"ate": "ATE (m/s)", "ate_alive": "ATE while up (m/s)", "survival
 RECORD = "sweep.json"  # in `out`: the sweep file the folder was trained from, for `legged-fault report`
 
 
+def check_seeds(seeds, where: str) -> list[int]:
+    if not (isinstance(seeds, list) and seeds and all(isinstance(s, int) and not isinstance(s, bool) for s in seeds)):
+        raise ConfigError(f"{where} must be a list of integers, got {seeds!r}")
+    return seeds
+
+
 def final_metrics(run_dir: Path, tail: float = 0.1) -> dict[str, float]:
     scalars = read_scalars(run_dir)
     out = {}
@@ -69,8 +76,13 @@ def load_sweep(path: str) -> dict:
         raise ConfigError(f"{path}: a sweep file needs a `sweep:` section with `variants`, `seeds` and `out`")
     for variant in spec["variants"]:
         check_variant(variant)
-    if not all(isinstance(seed, int) and not isinstance(seed, bool) for seed in spec["seeds"]):
-        raise ConfigError(f"{path}: sweep.seeds must be a list of integers, got {spec['seeds']!r}")
+    seeds = check_seeds(spec["seeds"], f"{path}: sweep.seeds")
+    own = spec.get("seeds_by_variant") or {}
+    if not isinstance(own, dict) or not set(own) <= set(spec["variants"]):
+        raise ConfigError(f"{path}: sweep.seeds_by_variant maps some of sweep.variants ({', '.join(spec['variants'])}) "
+                          f"to their seeds, got {own!r}")
+    spec["runs"] = {v: check_seeds(own[v], f"{path}: sweep.seeds_by_variant.{v}") if v in own else seeds
+                    for v in spec["variants"]}
     spec["eval"] = check_eval_options(spec.get("eval") or {}, "sweep.eval")
     return spec
 
@@ -82,13 +94,16 @@ def run_dir(out: Path, variant: str, seed: int) -> Path:
 def run_sweep(path: str) -> Path:
     spec = load_sweep(path)
     out = Path(spec["out"])
-    runs = [(v, s) for s in spec["seeds"] for v in spec["variants"]]  # every variant's first seed first
+    by_variant = spec["runs"]
+    # every variant's first seed first
+    runs = [(v, seeds[i]) for i in range(max(map(len, by_variant.values()))) for v, seeds in by_variant.items()
+            if i < len(seeds)]
     cfgs = {(v, s): load_experiment(path, {"variant": v, "seed": s, "log_dir": str(run_dir(out, v, s))})
             for v, s in runs}  # every config checked before the first run starts
     for cfg in cfgs.values():
         check_copied_run(cfg)
     out.mkdir(parents=True, exist_ok=True)
-    record = {"experiment": path, "variants": spec["variants"], "seeds": spec["seeds"], "eval": spec["eval"]}
+    record = {"experiment": path, "variants": spec["variants"], "seeds": by_variant, "eval": spec["eval"]}
     write_atomic(out / RECORD, lambda f: f.write(json.dumps(record, indent=2).encode()))
     for i, ((variant, seed), cfg) in enumerate(cfgs.items()):
         left = iterations_left(cfg)
@@ -97,7 +112,7 @@ def run_sweep(path: str) -> Path:
         if left > 0:
             train(cfg, resume=any(checkpoints(d) for d in run_folders(cfg)))
         measure(Path(cfg.log_dir), spec["eval"], where)
-    return summarize(out, {v: list(spec["seeds"]) for v in spec["variants"]}, out)
+    return summarize(out, by_variant, out)
 
 
 def check_copied_run(cfg: TrainCfg) -> None:

@@ -132,7 +132,7 @@ def test_cpu_kickstart_is_the_recipe_of_three_commands(tmp_path):
     ("cpu_kickstart", ["calf_teacher/model_449.pt"], 200 + 350),  # between the stages
     ("cpu_kickstart", ["calf_teacher/model_649.pt", "model_200.pt"], 149),
     ("cpu_kickstart", ["calf_teacher/model_649.pt", "model_349.pt"], 0),
-    ("cpu", ["model_349.pt"], 850 - 350),  # experiments/cpu.yaml trains 850
+    ("cpu", ["model_349.pt"], 1700 - 350),  # experiments/cpu.yaml trains 1700
 ])
 def test_iterations_left_count_every_stage_and_phase(tmp_path, experiment, saved, left):
     cfg = load_experiment(experiment, {"log_dir": str(tmp_path)})

@@ -12,7 +12,7 @@ from tensordict import TensorDict
 
 from legged_fault import cli
 from legged_fault.metrics import mean_ci95
-from legged_fault.report import POLICY_KEYS, readme
+from legged_fault.report import POLICY_KEYS, evaluated_runs, read_record, readme
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
 from tests.test_eval import png_size
 
@@ -27,7 +27,7 @@ def test_mean_ci95_by_the_formula():
     assert math.isnan(mean_ci95([5.0])[1])
 
 
-def write_sweep(tmp_path, variants, eval_options=None):
+def write_sweep(tmp_path, variants, eval_options=None, seeds_by_variant=None):
     spec = {
         "max_iterations": 1,
         "task": {"sim": {"num_envs": 16, "threads": 1}, "terrain": {"preset": "flat"}, "episode_length": 0.1},
@@ -35,6 +35,8 @@ def write_sweep(tmp_path, variants, eval_options=None):
         "sweep": {"variants": variants, "seeds": [0, 1], "out": str(tmp_path / "sweep"),
                   "eval": SMALL_EVAL if eval_options is None else eval_options},
     }
+    if seeds_by_variant is not None:
+        spec["sweep"]["seeds_by_variant"] = seeds_by_variant
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(spec))
     return path
@@ -144,6 +146,32 @@ def test_bad_eval_options_fail_before_training(tmp_path, capsys, eval_options, w
     assert not (tmp_path / "sweep").exists()
 
 
+def test_a_variant_with_seeds_of_its_own_trains_those_after_every_first_seed(tmp_path, capsys):
+    path = write_sweep(tmp_path, ["dreamflex", "oracle"], {**SMALL_EVAL, "scenarios": ["none"]}, {"oracle": [0]})
+    assert cli.main(["sweep", str(path)]) == 0
+    order = [line.split(": ")[1] for line in capsys.readouterr().err.splitlines() if "iterations left" in line]
+    assert order == ["dreamflex seed 0", "oracle seed 0", "dreamflex seed 1"]
+    out = tmp_path / "sweep"
+    assert not (out / "oracle" / "seed_1").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["oracle"]["seeds"] == [0] and summary["dreamflex"]["seeds"] == [0, 1]
+    assert json.loads((out / "sweep.json").read_text())["seeds"] == {"dreamflex": [0, 1], "oracle": [0]}
+
+
+@pytest.mark.parametrize("seeds_by_variant, words", [
+    ({"kim": [0]}, ["sweep.seeds_by_variant maps some of sweep.variants (dreamflex)", "'kim'"]),
+    ({"dreamflex": 0}, ["sweep.seeds_by_variant.dreamflex must be a list of integers, got 0"]),
+])
+def test_bad_seeds_by_variant_fail_before_training(tmp_path, capsys, seeds_by_variant, words):
+    path = write_sweep(tmp_path, ["dreamflex"], seeds_by_variant=seeds_by_variant)
+    assert cli.main(["sweep", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    for word in words:
+        assert word in err, (word, err)
+    assert not (tmp_path / "sweep").exists()
+
+
 def test_sweep_with_an_unknown_variant_fails_before_training(tmp_path, capsys):
     path = write_sweep(tmp_path, ["dreamflex", "dreamwaq"])
     assert cli.main(["sweep", str(path)]) == 2
@@ -166,3 +194,9 @@ def test_report_of_a_folder_no_sweep_wrote_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not a folder of `legged-fault sweep`" in err
     assert not (tmp_path / "results").exists()
+
+
+def test_report_reads_a_record_of_one_seed_list_for_every_variant(tiny_sweep):
+    _, out = tiny_sweep
+    record = read_record(out) | {"seeds": [0, 1]}
+    assert evaluated_runs(out, record) == {"dreamflex": [0, 1], "no_fault_vector": [0, 1]}

@@ -1,7 +1,7 @@
 variant: dreamflex
-max_iterations: 850
+max_iterations: 1700
 seed: 0
-log_dir: /work/runs/c2/seed_0
+log_dir: /work/runs/c3/seed_0
 device: cpu
 task:
   device: cpu
