@@ -326,7 +326,7 @@ def _differences(ates: dict[str, dict], tables: dict[str, dict]) -> list[str]:
     off = sorted({d for data in ates.values() for s in data["seeds"] for d in _protocol_differences(s)})
     if off:
         lines.append(f"- the protocol: these reports were measured otherwise than Table III: {'; '.join(off)};")
-    lines.append("- the limp motors (k_tau = 0) and what was tried on them: docs/lab_notebook/table_iii.md.")
+    lines.append("- the limp motors (k_tau = 0) and what was tried on them: docs/lab_notebook/limp_motors.md.")
     return lines
 
 
