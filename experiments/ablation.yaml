@@ -14,7 +14,7 @@ algorithm:
 sweep:
   variants: [dreamflex, no_fault_vector, no_modulation, oracle, ftnet, kim]
   seeds: [0, 1, 2]
-  # the baselines on one seed (kim trains twice: teacher and student), so that the ablations' third
-  # seeds come before them; list more here to add them
+  # the baselines on seed 0 alone (kim trains twice, teacher and student), the ablations on three;
+  # list more seeds here to add them
   seeds_by_variant: {oracle: [0], ftnet: [0], kim: [0]}
   out: runs/ablation
