@@ -1,5 +1,5 @@
-"""The committed results/ folder: each checkpoint walks, and the README is the one its JSON files give.
-Until `legged-fault report runs/ablation --out results` has written the folder, both are skipped."""
+"""The committed results/ folder (`legged-fault report runs/ablation --out results`): each checkpoint
+walks, and the README is the one its JSON files give."""
 
 from pathlib import Path
 
@@ -12,14 +12,8 @@ from legged_fault.report import readme
 from legged_fault.runners.policy_io import history_frames, read_policy_checkpoint
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
-WAITING = "waits for results/, written by `legged-fault report runs/ablation --out results` after the sweep"
-MODELS = sorted(RESULTS.glob("*/model.pt"))
-README = [RESULTS / "README.md"] if (RESULTS / "README.md").is_file() else []
-
-
-def _or_skip(paths: list[Path], what: str) -> list:
-    return [pytest.param(p, id=p.parent.name) for p in paths] or [
-        pytest.param(None, marks=pytest.mark.skip(reason=f"no {what}: {WAITING}"))]
+# every variant's checkpoint, the default's at least: a folder that lost it fails, not skips
+MODELS = sorted({*RESULTS.glob("*/model.pt"), RESULTS / "dreamflex" / "model.pt"})
 
 
 @pytest.fixture
@@ -31,7 +25,7 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
-@pytest.mark.parametrize("model", _or_skip(MODELS, "results/<variant>/model.pt"))
+@pytest.mark.parametrize("model", MODELS, ids=[m.parent.name for m in MODELS])
 def test_each_committed_checkpoint_walks_10_s_at_1_m_s_on_flat_ground(model, one_torch_thread):
     ckpt = read_policy_checkpoint(str(model))
     cfg = eval_task(history_frames(ckpt), 32, "flat", 10.0, 0, ["sim.threads=1"])
@@ -41,6 +35,6 @@ def test_each_committed_checkpoint_walks_10_s_at_1_m_s_on_flat_ground(model, one
     assert float(ate.max()) < 0.5, f"it does not walk at the command: ATE per robot {ate.tolist()}"
 
 
-@pytest.mark.parametrize("path", _or_skip(README, "results/README.md"))
-def test_the_committed_readme_is_the_one_its_json_files_give(path):
-    assert path.read_text() == readme(path.parent), "results/README.md is stale: run `legged-fault report`"
+def test_the_committed_readme_is_the_one_its_json_files_give():
+    path = RESULTS / "README.md"
+    assert path.read_text() == readme(RESULTS), "results/README.md is stale: run `legged-fault report`"
