@@ -9,8 +9,11 @@ from legged_fault.config import ConfigError, check_device
 
 
 def _task_overrides(args: argparse.Namespace) -> list[str]:
-    """The --set pairs of a TaskCfg, with --threads as sim.threads."""
-    return args.set + ([] if args.threads is None else [f"sim.threads={args.threads}"])
+    """The --set pairs of a TaskCfg (retired keys screened), with a --threads as sim.threads."""
+    from legged_fault.train import task_overrides
+
+    threads = getattr(args, "threads", None)
+    return task_overrides(args.set) + ([] if threads is None else [f"sim.threads={threads}"])
 
 
 def _bench_sim(args: argparse.Namespace) -> None:
@@ -24,7 +27,7 @@ def _bench_env(args: argparse.Namespace) -> None:
     from legged_fault.benchmarks import bench_env
 
     bench_env(num_envs=args.num_envs, threads=args.threads, terrain=args.terrain, trials=args.trials,
-              steps=args.steps, as_json=args.json, overrides=args.set)
+              steps=args.steps, as_json=args.json, overrides=_task_overrides(args))
 
 
 def _bench_train(args: argparse.Namespace) -> None:
@@ -58,7 +61,7 @@ def _rollout(args: argparse.Namespace) -> None:
 
     rollout(policy=args.policy, faults=args.fault, onset=args.fault_onset, command=args.command,
             seconds=args.seconds, num_envs=args.num_envs, terrain=args.terrain, seed=args.seed, out=args.out,
-            overrides=args.set)
+            overrides=_task_overrides(args))
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -115,7 +118,7 @@ def _play(args: argparse.Namespace) -> None:
 
     play(args.checkpoint, rerun_out=args.rerun, viewer=args.viewer, num_envs=args.num_envs, seconds=args.seconds,
          faults=args.fault, onset=args.fault_onset, command=args.command, terrain=args.terrain, seed=args.seed,
-         overrides=args.set)
+         overrides=_task_overrides(args))
 
 
 def _export(args: argparse.Namespace) -> None:

@@ -150,14 +150,14 @@ def override(cfg: Any, key: str, value: Any) -> None:
 
 def apply_overrides(cfg: Any, pairs: list[str] | dict[str, Any]) -> Any:
     """Apply `key=value` strings (or a dict), then re-run each dataclass's validation."""
-    items = pairs.items() if isinstance(pairs, dict) else (_split(p) for p in pairs)
+    items = pairs.items() if isinstance(pairs, dict) else (split_pair(p) for p in pairs)
     for key, value in items:
         override(cfg, key, value)
     validate(cfg)
     return cfg
 
 
-def _split(pair: str) -> tuple[str, str]:
+def split_pair(pair: str) -> tuple[str, str]:
     if "=" not in pair:
         raise ConfigError(f"override {pair!r} must be KEY=VALUE, e.g. randomization.foot_friction=0.4,1.0")
     key, value = pair.split("=", 1)

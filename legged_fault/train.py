@@ -31,6 +31,7 @@ from legged_fault.config import (
     lookup,
     override,
     parse_value,
+    split_pair,
     to_plain,
 )
 from legged_fault.envs.locomotion_env import TaskCfg
@@ -138,19 +139,26 @@ def load_experiment(name: str, overrides: dict | None = None, given: Collection[
     return cfg
 
 
-def _drop_retired(settings: dict, source: str, derived_too: bool = True) -> dict:
+def _drop_retired(settings: dict, source: str, derived_too: bool = True, prefix: str = "") -> dict:
     """`settings` without RETIRED_KEYS (but the derived ones, unless `derived_too`); one at a value
-    other than the one this version runs is refused."""
+    other than the one this version runs is refused. `prefix` + a key is its TrainCfg key."""
     retired = {key for key, value in RETIRED_KEYS.items() if derived_too or value is not None}
-    for key in retired & settings.keys():
-        value, always = settings[key], RETIRED_KEYS[key]
+    for key in [key for key in settings if prefix + key in retired]:
+        value, always = settings[key], RETIRED_KEYS[prefix + key]
         if isinstance(value, str) and always is not None:  # --set's text, read as a value of its type
             value = parse_value(key, value, always)
         if always is not None and value != always:
             raise ConfigError(f"{source} sets {key}={value}, a setting this version no longer has (it always runs "
                               f"{always}): remove it, or use the version that has it (a run's "
                               "version.txt names its commit)")
-    return {key: value for key, value in settings.items() if key not in retired}
+    return {key: value for key, value in settings.items() if prefix + key not in retired}
+
+
+def task_overrides(pairs: list[str]) -> list[str]:
+    """The `key=value` pairs of a TaskCfg (eval, rollout, play, bench env --set), screened for retired
+    keys as a run's are."""
+    kept = _drop_retired(dict(map(split_pair, pairs)), "--set", derived_too=False, prefix="task.")
+    return [f"{key}={value}" for key, value in kept.items()]
 
 
 def derived(cfg: TrainCfg) -> dict[str, str]:

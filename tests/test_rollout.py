@@ -130,6 +130,7 @@ def no_simulation(monkeypatch):
         (["--policy", "greedy"], ["greedy", "zero", "random", "checkpoint"]),
         (["--terrain", "moon"], ["moon", "flat", "curriculum"]),
         (["--set", "faults.max_faulty_joint=2"], ["unknown config key", "max_faulty_joints"]),
+        (["--set", "faults.pacing=per_kind"], ["faults.pacing=per_kind", "no longer has", "joint"]),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys, no_simulation, argv, words):

@@ -20,7 +20,7 @@ from legged_fault.runners.mirror import MirrorPPO
 from legged_fault.runners.policy_io import load_policy
 from legged_fault.runners.runner import FaultRunner, collect
 from legged_fault.runners.variants import VARIANTS, AlgorithmCfg, phases, train_cfg
-from legged_fault.train import TrainCfg, checkpoints, load_experiment, resume_cfg, train
+from legged_fault.train import TrainCfg, checkpoints, load_experiment, resume_cfg, task_overrides, train
 
 SMALL = {
     "task.sim.num_envs": 16, "task.sim.threads": 1, "task.terrain.preset": "flat", "max_iterations": 2,
@@ -422,6 +422,15 @@ def test_a_resume_derives_the_task_settings_from_the_changed_sources(tmp_path):
     assert load_experiment(old, {"task.rewards.only_positive": "on"}, given=()).task.sim.num_envs == 16
     with pytest.raises(ConfigError, match="sets task.rewards.only_positive=False, a setting this version no longer"):
         load_experiment(old, {"task.rewards.only_positive": "off"}, given=())
+
+
+def test_a_task_set_screens_retired_keys_as_a_run_does():
+    # eval, rollout, play and bench env take TaskCfg keys, without the `task.` prefix
+    assert task_overrides(["rewards.fall_penalty=0", "sim.threads=1", "sim.seed=4"]) == ["sim.threads=1",
+                                                                                       "sim.seed=4"]
+    with pytest.raises(ConfigError, match=r"--set sets rewards.fall_penalty=0.5, a setting this version no longer "
+                                          r"has \(it always runs 0.0\)"):
+        task_overrides(["rewards.fall_penalty=0.5"])
 
 
 def test_every_experiment_sets_its_own_iteration_count(tmp_path):
