@@ -352,8 +352,10 @@ def _figures(transitions: list[dict]) -> list[str]:
               "| method | fault | onset (s) | detection latency (s) | tracking error before (m/s) | after (m/s) "
               "| fell at (s) |", "|---|---|---|---|---|---|---|"]
     for t in transitions:
-        values = [t["detection_latency"], t["tracking_error_before"], t["tracking_error_after"], t["fell_at"]]
-        lines.append(f"| {METHODS[t['variant']]} | {t['fault']} | {t['onset']:g} | "
+        latency = t["detection_latency"]
+        latency = ("never" if t["estimates_fault"] else "no f_t") if latency is None else f"{latency:.3f}"
+        values = [t["tracking_error_before"], t["tracking_error_after"], t["fell_at"]]
+        lines.append(f"| {METHODS[t['variant']]} | {t['fault']} | {t['onset']:g} | {latency} | "
                      + " | ".join("-" if v is None else f"{v:.3f}" for v in values) + " |")
     for t in transitions:
         lines += ["", f"![{t['variant']}, {t['fault']}]({transition_name(t['variant'], t['fault'])}.png)"]

@@ -161,6 +161,9 @@ def test_transition_numbers_on_a_synthetic_run_that_falls():
     assert result["detection_latency"] == pytest.approx(0.5)
     assert result["tracking_error_before"] == pytest.approx(0.1)  # from 1 s (the start-up) to the onset
     assert result["tracking_error_after"] == pytest.approx(0.3)  # the respawn's speed never counts
+    assert result["estimates_fault"]
+    del kept["fault_estimate"]  # a variant without f_t (no_fault_vector): no latency, and the reason kept
+    assert transition_metrics(kept, fr_calf, 2.0) == result | {"estimates_fault": False, "detection_latency": None}
 
 
 def test_learning_curves_of_several_runs(tmp_path, tiny_checkpoint):

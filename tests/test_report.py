@@ -61,9 +61,12 @@ def results(tmp_path):
     })
     transition = {"checkpoint": "runs/ablation/dreamflex/seed_0/model_849.pt", "variant": "dreamflex",
                   "fault": "RR_thigh:weakened", "onset": 3.0, "seconds": 8.0, "command": [0.7, 0.0, 0.0], "seed": 0,
-                  "fell_at": 4.5, "detection_latency": 0.12, "tracking_error_before": 0.1,
+                  "fell_at": 4.5, "estimates_fault": True, "detection_latency": 0.12, "tracking_error_before": 0.1,
                   "tracking_error_after": 0.4}
     (tmp_path / "transition_dreamflex_RR_thigh_weakened.json").write_text(json.dumps(transition))
+    blind = transition | {"checkpoint": "runs/ablation/no_fault_vector/seed_0/model_849.pt",
+                          "variant": "no_fault_vector", "estimates_fault": False, "detection_latency": None}
+    (tmp_path / "transition_no_fault_vector_RR_thigh_weakened.json").write_text(json.dumps(blind))
     return tmp_path
 
 
@@ -155,11 +158,12 @@ def test_readme_commands_are_the_clis(results):
             "--log-dir runs/ablation/kim/seed_0" in commands)
     assert {"legged-fault sweep experiments/ablation.yaml", "legged-fault report runs/ablation --out results"} <= {
         *commands}
-    assert len(commands) == 2 + 2 * 10 + 1  # sweep, report, train and eval ate per seed, one transition
+    assert len(commands) == 2 + 2 * 10 + 2  # sweep, report, train and eval ate per seed, two transitions
     parser = cli.build_parser()
     for command in commands:
         parser.parse_args(shlex.split(command)[1:])  # exits on an unknown option
     assert "| DreamFLEX | RR_thigh:weakened | 3 | 0.120 | 0.100 | 0.400 | 4.500 |" in text
+    assert "| DreamFLEX w/o joint fault vector | RR_thigh:weakened | 3 | no f_t | 0.100 | 0.400 | 4.500 |" in text
     assert "![dreamflex, RR_thigh:weakened](transition_dreamflex_RR_thigh_weakened.png)" in text
 
 

@@ -44,8 +44,8 @@ def transition_metrics(arrays: dict[str, np.ndarray], joint: int, onset: float) 
     t = trace["time"]
     before, after = (t >= SETTLE) & (t < onset), t >= onset
     error = tracking_error(trace["base_lin_vel"], trace["command"])[:, 0]
-    out = {"detection_latency": None, "tracking_error_before": _mean(error, before),
-           "tracking_error_after": _mean(error, after)}
+    out = {"estimates_fault": "fault_estimate" in trace, "detection_latency": None,
+           "tracking_error_before": _mean(error, before), "tracking_error_after": _mean(error, after)}
     if "fault_estimate" in trace:
         out["detection_latency"] = detection_latency(trace["fault_estimate"][:, 0, joint], t, onset)
     if "lin_vel_estimate" in trace:
@@ -71,7 +71,7 @@ def transition_figure(arrays: dict[str, np.ndarray], joint: int, onset: float, s
     if "fault_estimate" in arrays:
         fault.plot(t, arrays["fault_estimate"][:, 0, joint], color="tab:red", label=f"estimated f ({name})")
     else:
-        fault.text(0.5, 0.5, f"variant {variant} estimates no fault vector", transform=fault.transAxes, ha="center")
+        fault.text(0.5, 0.75, f"variant {variant} estimates no fault vector", transform=fault.transAxes, ha="center")
     fault.axhline(FAULT_THRESHOLD, color="0.6", linestyle=":", label="threshold")
     fault.set(ylim=(-0.05, 1.05), title="(b) fault-vector estimate of the failed joint")
     velocity.plot(t, arrays["command"][:, 0, 0], color="k", linestyle="--", label="commanded")
@@ -110,10 +110,15 @@ def evaluate_transition(checkpoint: str, out: str, json_out: str | None = None, 
     if json_path:
         write_atomic(json_path, lambda f: f.write(json.dumps(result, indent=2).encode()))
     print(f"eval transition: {fault} at {onset} s: "
-          f"detection latency {_text(result['detection_latency'], 's', 'never')}, "
+          f"detection latency {_text(result['detection_latency'], 's', _undetected(result))}, "
           f"velocity error before {_text(result['tracking_error_before'], 'm/s')}, "
           f"after {_text(result['tracking_error_after'], 'm/s')} -> {png}")
     return result
+
+
+def _undetected(result: dict) -> str:
+    """What a missing detection latency means: never above the threshold, or no f_t to detect with."""
+    return "never" if result["estimates_fault"] else "none (no fault vector estimated)"
 
 
 def _text(value: float | None, unit: str, missing: str = "-") -> str:
