@@ -251,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("--out", required=True, metavar="FIG.png")
     pc.add_argument("--by-variant", action="store_true",
                     help="one line per variant (the variant in each run's config.yaml): the mean over its runs, "
-                         "in a band of the 95%% interval")
+                         "in a band from the lowest run to the highest")
     pc.add_argument("--tag", action="append", metavar="TAG",
                     help="a panel of this logged tag (repeatable; e.g. Curriculum/fault_k_low) "
                          "instead of Fig. 5's three")

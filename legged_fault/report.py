@@ -345,7 +345,8 @@ def _fault_scores(ates: dict[str, dict], tables: dict[str, dict]) -> list[str]:
 
 def _figures(transitions: list[dict]) -> list[str]:
     lines = ["## Figures", "", "Fig. 5, the learning curves: one line per variant, the mean over its seeds, in the "
-             "band of its 95% interval.", "", "![learning curves](curves.png)"]
+             "band from its lowest seed to its highest (the tables give the 95% intervals).", "",
+             "![learning curves](curves.png)"]
     if not transitions:
         return lines
     lines += ["", "Fig. 6, a joint failing in mid-walk (one robot on flat ground; the paper's was in Gazebo):", "",

@@ -20,7 +20,6 @@ from legged_fault.evaluation.ate import DEFAULT_SCENARIOS, ate_task
 from legged_fault.evaluation.curves import group_runs, mean_band
 from legged_fault.evaluation.protocol import rollout_checkpoint
 from legged_fault.evaluation.transition import transition_metrics, until_fall
-from legged_fault.metrics import mean_ci95
 from legged_fault.rollout import build_env, joint_ranges
 from legged_fault.runners.policy_io import history_frames, layout_policy, read_policy_checkpoint
 from legged_fault.tb_logs import read_scalars
@@ -194,9 +193,9 @@ def test_learning_curves_by_variant_are_a_mean_in_a_band_over_seeds(tmp_path, ca
             write_run(tmp_path / "a1", "dreamflex", [0.3, 0.4]), write_run(tmp_path / "b0", "oracle", [0.5, 0.6, 0.7])]
     groups = group_runs(runs, by_variant=True)
     assert groups == {"dreamflex (2 runs)": runs[:2], "oracle (1 run)": runs[2:]}
-    iterations, means, halves = mean_band([read_scalars(r) for r in runs[:2]], "Episode_Reward/track_lin_vel")
+    iterations, means, lows, highs = mean_band([read_scalars(r) for r in runs[:2]], "Episode_Reward/track_lin_vel")
     assert iterations == [0, 1] and means == pytest.approx([0.2, 0.3])  # where both seeds logged
-    assert halves == pytest.approx([mean_ci95([0.1, 0.3])[1], mean_ci95([0.2, 0.4])[1]])
+    assert lows == pytest.approx([0.1, 0.2]) and highs == pytest.approx([0.3, 0.4])  # the seeds' spread
     assert mean_band([read_scalars(runs[2])], "Curriculum/terrain_level") is None
     fig = tmp_path / "curves.png"
     assert cli.main(["plot", "curves", *runs, "--out", str(fig), "--by-variant"]) == 0

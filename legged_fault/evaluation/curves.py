@@ -1,7 +1,9 @@
 """`legged-fault plot curves`: the learning curves of several runs in one figure (paper Fig. 5):
 linear velocity tracking, terrain level and total reward per iteration, from the runs' tensorboard
 logs, or any other logged tags instead. With `by_variant`, the runs of one variant (its seeds) make
-one line, their mean, in a band: the 95% interval over them."""
+one line, their mean, in a band from the lowest of them to the highest: with the two or three seeds
+of a sweep, a 95% interval (4.3-12.7 standard errors wide) would hide the lines, so the tables keep
+the intervals and the figure shows the seeds' spread."""
 
 from __future__ import annotations
 
@@ -12,7 +14,6 @@ from matplotlib.figure import Figure
 
 from legged_fault.atomic_io import write_atomic
 from legged_fault.config import ConfigError, check_out_path
-from legged_fault.metrics import mean_ci95
 from legged_fault.sweep import METRICS
 from legged_fault.tb_logs import read_scalars
 
@@ -23,20 +24,20 @@ FIG5_PANELS = {METRICS[metric]: title for metric, title in (
 Scalars = dict[str, tuple[list[int], list[float]]]
 
 
-def mean_band(runs: list[Scalars], tag: str) -> tuple[list[int], list[float], list[float]] | None:
-    """The mean of `tag` over the runs that logged it, at each iteration all of them logged, and the
-    95% half-width of each mean (nan for one run); None where no run logged it."""
+def mean_band(runs: list[Scalars], tag: str) -> tuple[list[int], list[float], list[float], list[float]] | None:
+    """The mean of `tag` over the runs that logged it, at each iteration all of them logged, with the
+    lowest and the highest run there; None where no run logged it."""
     series = [dict(zip(*scalars[tag], strict=True)) for scalars in runs if tag in scalars]
     if not series:
         return None
     iterations = sorted(set.intersection(*(set(s) for s in series)))
-    stats = [mean_ci95([s[it] for s in series]) for it in iterations]
-    return iterations, [mean for mean, _ in stats], [half for _, half in stats]
+    values = [[s[it] for s in series] for it in iterations]
+    return iterations, [sum(v) / len(v) for v in values], [min(v) for v in values], [max(v) for v in values]
 
 
 def curves_figure(runs: dict[str, list[Scalars]], panels: dict[str, str] = FIG5_PANELS) -> Figure:
     """One panel per tag of `panels` (tag -> title), one line (one colour) per label: the mean over
-    its runs, in the band of its 95% interval where it has several."""
+    its runs, in the band of their spread where it has several."""
     fig = Figure(figsize=(4.3 * len(panels) + 0.1, 4.5), layout="constrained")
     lines = {}  # label -> a line of its colour, for the one legend below the panels
     for ax, (tag, title) in zip(fig.subplots(1, len(panels), squeeze=False)[0], panels.items()):
@@ -44,11 +45,10 @@ def curves_figure(runs: dict[str, list[Scalars]], panels: dict[str, str] = FIG5_
             band = mean_band(members, tag)
             if band is None:
                 continue
-            iterations, means, halves = band
+            iterations, means, lows, highs = band
             lines[label], = ax.plot(iterations, means, color=f"C{k}")
             if len(members) > 1:
-                ax.fill_between(iterations, [m - h for m, h in zip(means, halves)],
-                                [m + h for m, h in zip(means, halves)], color=f"C{k}", alpha=0.2, linewidth=0)
+                ax.fill_between(iterations, lows, highs, color=f"C{k}", alpha=0.2, linewidth=0)
         ax.set(title=title, xlabel="iteration")
     fig.legend(list(lines.values()), list(lines), loc="outside lower center", ncols=min(len(lines), 3),
                fontsize="small")

@@ -71,7 +71,8 @@ def transition_figure(arrays: dict[str, np.ndarray], joint: int, onset: float, s
     if "fault_estimate" in arrays:
         fault.plot(t, arrays["fault_estimate"][:, 0, joint], color="tab:red", label=f"estimated f ({name})")
     else:
-        fault.text(0.5, 0.75, f"variant {variant} estimates no fault vector", transform=fault.transAxes, ha="center")
+        fault.text(0.5, 0.75, f"variant {variant} estimates no fault vector", transform=fault.transAxes, ha="center",
+                   bbox={"facecolor": "white", "edgecolor": "none"})
     fault.axhline(FAULT_THRESHOLD, color="0.6", linestyle=":", label="threshold")
     fault.set(ylim=(-0.05, 1.05), title="(b) fault-vector estimate of the failed joint")
     velocity.plot(t, arrays["command"][:, 0, 0], color="k", linestyle="--", label="commanded")
