@@ -142,6 +142,40 @@ def test_timeouts_are_flagged_as_time_outs():
         assert key in log
 
 
+def first_time_outs(env, steps: int) -> list[list[int]]:
+    """For each robot, the steps (from 1) at which it timed out."""
+    out = [[] for _ in range(env.num_envs)]
+    for t in range(1, steps + 1):
+        _, _, dones, extras = env.step(torch.zeros(env.num_envs, 12))
+        assert torch.equal(dones.bool(), extras["time_outs"])  # standing robots only time out
+        for i in extras["time_outs"].nonzero().flatten().tolist():
+            out[i].append(t)
+    return out
+
+
+def test_a_resume_keeps_the_time_outs_spread_as_the_stopped_run_had_them():
+    cfg = task_cfg(6, episode_length=0.2, faults=FaultCfg(fault_probability=1.0))  # 10 steps an episode
+    stopped = FaultLocomotionEnv(cfg)
+    for t in range(6):
+        if t == 3:
+            stopped.reset_envs(torch.tensor([3, 4, 5]))
+        stopped.step(torch.zeros(6, 12))
+    state = stopped.state_dict()
+    assert state["episode_steps"].tolist() == [6, 6, 6, 3, 3, 3]
+    resumed = FaultLocomotionEnv(cfg)
+    resumed.load_state_dict(state)
+    failure = resumed.faults.curriculum
+    episodes, falls = failure.episodes.sum(), failure.falls.sum()  # the stopped run's (its reset was a fall)
+    # each first episode ends when the stopped one would have, the next after a full episode
+    assert first_time_outs(resumed, 17) == [[4, 14]] * 3 + [[7, 17]] * 3
+    assert failure.episodes.sum() >= episodes + 6 and failure.falls.sum() == falls  # a shortened one is no fall
+    del state["episode_steps"]  # a checkpoint written before the env saved it: a uniform draw
+    older = FaultLocomotionEnv(cfg)
+    older.load_state_dict(state)
+    ends = [times[0] for times in first_time_outs(older, 10)]
+    assert all(1 <= t <= 10 for t in ends) and len(set(ends)) > 1
+
+
 def test_logged_tracking_error_is_the_episode_mean_not_the_last_step():
     env = FaultLocomotionEnv(task_cfg(3, episode_length=0.2, auto_reset=False))  # the end state stays readable
     env.commands.fix((1.0, 0.5, 0.0))

@@ -122,6 +122,8 @@ class FaultLocomotionEnv(VecEnv):
         self.last_joint_vel = zeros(12)
         self.feet_air_time, self.last_contacts = zeros(4), zeros(4, dtype=torch.bool)
         self.episode_length_buf = zeros(dtype=torch.long)
+        # the step each episode times out at: a full episode, but for a resumed run's first ones
+        self.time_out_step = zeros(dtype=torch.long) + self.max_episode_length
         self.spawn_xy = zeros(2)
         self.episode_sums = zeros(len(self.reward_names))  # weighted, per term
         self.episode_lin_vel_error = zeros()  # sum over the episode's steps of |c_xy - v_xy|, m/s
@@ -244,7 +246,7 @@ class FaultLocomotionEnv(VecEnv):
         self.faults.update(self.episode_length_buf * self.dt, self.joint_pos)
         self.commands.update(self.dt)
         contact_filt = self._update_contacts()
-        time_outs = self.episode_length_buf >= self.max_episode_length
+        time_outs = self.episode_length_buf >= self.time_out_step
         touching = self.body_contact_force > cfg.terminations.contact_force  # (N, 5): trunk, then the knees
         causes = torch.stack([touching[:, 0], touching[:, 1:].any(1) & cfg.terminations.knee_contact,
                               self.projected_gravity[:, 2] > -self._cos_max_tilt], 1)
@@ -344,9 +346,10 @@ class FaultLocomotionEnv(VecEnv):
             commanded = self.commands.command[env_ids, :2].norm(dim=1) * self.episode_length_buf[env_ids] * self.dt
             if not self.terrain.is_flat:
                 self.curriculum.update(env_ids, walked, commanded)
-            fell = self.episode_length_buf[env_ids] < self.max_episode_length  # ended before its time-out
+            allotted = self.time_out_step[env_ids]
+            fell = self.episode_length_buf[env_ids] < allotted  # ended before its time-out
             task = self.episode_sums[env_ids][:, self._task_terms].sum(1)
-            score = task / (self.task_reward_max * self.max_episode_length)
+            score = task / (self.task_reward_max * allotted)
             self.faults.curriculum.record(self.faults.kind[env_ids], fell, score, self.faults.drawn_level[env_ids])
         u = torch.rand(n, 3, device=self.device, generator=self._gen)
         self.commands.resample(env_ids)
@@ -367,6 +370,7 @@ class FaultLocomotionEnv(VecEnv):
             buffer[env_ids] = 0.0
         self.last_contacts[env_ids] = False
         self.episode_length_buf[env_ids] = 0
+        self.time_out_step[env_ids] = self.max_episode_length
         self.episode_sums[env_ids] = 0.0
         self.episode_lin_vel_error[env_ids] = 0.0
         self.episode_outweighed[env_ids] = 0.0
@@ -433,14 +437,21 @@ class FaultLocomotionEnv(VecEnv):
         self.faults.inject(ids, scenario, self.joint_pos)
 
     def state_dict(self) -> dict:
-        """Curricula and schedule state, for checkpoints."""
+        """Curricula and schedule state, and how far each episode had run, for checkpoints."""
         return {"terrain": self.curriculum.state_dict(), "failure": self.faults.curriculum.state_dict(),
-                "steps": self._steps}
+                "steps": self._steps, "episode_steps": self.episode_length_buf.clone()}
 
     def load_state_dict(self, state: dict) -> None:
+        """Resume the curricula. The robots start afresh, all at once: each first episode times out
+        when the saved one would have (or, without it, after a uniform draw), so that time-outs stay
+        spread over the iterations as in the stopped run, not all at one step per episode length."""
         # older checkpoints hold the present levels alone
         self.curriculum.load_state_dict(state.get("terrain") or {"level": state["terrain_level"]})
         self.faults.curriculum.load_state_dict(state["failure"])
         self._steps = state["steps"]
+        elapsed = state.get("episode_steps")
+        if elapsed is None or len(elapsed) != self.num_envs:  # older checkpoints, another number of envs
+            elapsed = torch.randint(self.max_episode_length, (self.num_envs,), device=self.device, generator=self._gen)
+        self.time_out_step = (self.max_episode_length - elapsed.to(self.device)).clamp(min=1)
 
 
