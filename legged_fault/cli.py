@@ -8,12 +8,16 @@ import sys
 from legged_fault.config import ConfigError, check_device
 
 
-def _task_overrides(args: argparse.Namespace) -> list[str]:
-    """The --set pairs of a TaskCfg (retired keys screened), with a --threads as sim.threads."""
+def _task_set(args: argparse.Namespace) -> list[str]:
+    """The --set pairs of a TaskCfg, retired keys screened as train screens them."""
     from legged_fault.train import task_overrides
 
-    threads = getattr(args, "threads", None)
-    return task_overrides(args.set) + ([] if threads is None else [f"sim.threads={threads}"])
+    return task_overrides(args.set)
+
+
+def _eval_overrides(args: argparse.Namespace) -> list[str]:
+    """An eval's --set pairs, with its --threads as sim.threads."""
+    return _task_set(args) + ([] if args.threads is None else [f"sim.threads={args.threads}"])
 
 
 def _bench_sim(args: argparse.Namespace) -> None:
@@ -27,7 +31,7 @@ def _bench_env(args: argparse.Namespace) -> None:
     from legged_fault.benchmarks import bench_env
 
     bench_env(num_envs=args.num_envs, threads=args.threads, terrain=args.terrain, trials=args.trials,
-              steps=args.steps, as_json=args.json, overrides=_task_overrides(args))
+              steps=args.steps, as_json=args.json, overrides=_task_set(args))
 
 
 def _bench_train(args: argparse.Namespace) -> None:
@@ -61,7 +65,7 @@ def _rollout(args: argparse.Namespace) -> None:
 
     rollout(policy=args.policy, faults=args.fault, onset=args.fault_onset, command=args.command,
             seconds=args.seconds, num_envs=args.num_envs, terrain=args.terrain, seed=args.seed, out=args.out,
-            overrides=_task_overrides(args))
+            overrides=_task_set(args))
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -96,7 +100,7 @@ def _eval_ate(args: argparse.Namespace) -> None:
 
     evaluate_ate(args.checkpoint, num_envs=args.num_envs, terrain=args.terrain, command=args.command,
                  seconds=args.seconds, scenarios=args.scenario, seed=args.seed, json_out=args.json,
-                 markdown_out=args.markdown, overrides=_task_overrides(args), true_inputs=args.true_inputs,
+                 markdown_out=args.markdown, overrides=_eval_overrides(args), true_inputs=args.true_inputs,
                  onset=args.fault_onset)
 
 
@@ -104,7 +108,7 @@ def _eval_transition(args: argparse.Namespace) -> None:
     from legged_fault.evaluation.transition import evaluate_transition
 
     evaluate_transition(args.checkpoint, args.out, json_out=args.json, fault=args.fault, onset=args.onset,
-                        seconds=args.seconds, command=args.command, seed=args.seed, overrides=_task_overrides(args))
+                        seconds=args.seconds, command=args.command, seed=args.seed, overrides=_eval_overrides(args))
 
 
 def _plot_curves(args: argparse.Namespace) -> None:
@@ -118,7 +122,7 @@ def _play(args: argparse.Namespace) -> None:
 
     play(args.checkpoint, rerun_out=args.rerun, viewer=args.viewer, num_envs=args.num_envs, seconds=args.seconds,
          faults=args.fault, onset=args.fault_onset, command=args.command, terrain=args.terrain, seed=args.seed,
-         overrides=_task_overrides(args))
+         overrides=_task_set(args))
 
 
 def _export(args: argparse.Namespace) -> None:

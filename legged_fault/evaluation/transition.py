@@ -46,7 +46,7 @@ def transition_metrics(arrays: dict[str, np.ndarray], joint: int, onset: float) 
     error = tracking_error(trace["base_lin_vel"], trace["command"])[:, 0]
     out = {"estimates_fault": "fault_estimate" in trace, "detection_latency": None,
            "tracking_error_before": _mean(error, before), "tracking_error_after": _mean(error, after)}
-    if "fault_estimate" in trace:
+    if out["estimates_fault"]:
         out["detection_latency"] = detection_latency(trace["fault_estimate"][:, 0, joint], t, onset)
     if "lin_vel_estimate" in trace:
         est_error = (trace["lin_vel_estimate"] - trace["base_lin_vel"])[:, 0, :2].norm(dim=-1)
