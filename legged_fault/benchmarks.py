@@ -16,7 +16,7 @@ import torch
 from mujoco import batch as mjbatch
 from mujoco import rollout as mjrollout
 
-from legged_fault.config import ConfigError, apply_overrides, check_device
+from legged_fault.config import ConfigError, apply_overrides, check_device, split_pair
 from legged_fault.envs.simulator import SimCfg, make_simulator
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
@@ -254,7 +254,7 @@ def bench_train(num_envs: int = 1024, variant: str = "dreamflex", iterations: in
 
     if iterations < 1:
         raise ConfigError(f"iterations must be >= 1, got {iterations}")
-    pairs = dict(p.partition("=")[::2] for p in overrides or [])
+    pairs = dict(map(split_pair, overrides or []))
     cfg = load_experiment(experiment, pairs | {"variant": variant, "task.sim.num_envs": num_envs, "device": device,
                                                "task.terrain.preset": terrain, "task.sim.threads": threads})
     check_device(cfg.device)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from legged_fault.config import ConfigError, check_device
+from legged_fault.config import ConfigError, check_device, split_pair
 
 
 def _task_set(args: argparse.Namespace) -> list[str]:
@@ -74,11 +74,7 @@ def _train(args: argparse.Namespace) -> None:
     flags = {"variant": args.variant, "task.sim.num_envs": args.num_envs, "task.terrain.preset": args.terrain,
              "seed": args.seed, "log_dir": args.log_dir, "device": args.device, "task.sim.threads": args.threads}
     overrides = {k: v for k, v in flags.items() if v is not None}
-    for pair in args.set:
-        key, _, value = pair.partition("=")
-        if not _:
-            raise ConfigError(f"override {pair!r} must be KEY=VALUE, e.g. algorithm.ppo.learning_rate=5e-4")
-        overrides[key.strip()] = value.strip()
+    overrides |= dict(map(split_pair, args.set))
     more = {} if args.max_iterations is None else {"max_iterations": args.max_iterations}
     cfg = load_experiment(args.experiment or DEFAULT_EXPERIMENT, overrides | more)
     if args.variant and not args.log_dir and not args.experiment:

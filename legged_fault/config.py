@@ -159,7 +159,7 @@ def apply_overrides(cfg: Any, pairs: list[str] | dict[str, Any]) -> Any:
 
 def split_pair(pair: str) -> tuple[str, str]:
     if "=" not in pair:
-        raise ConfigError(f"override {pair!r} must be KEY=VALUE, e.g. randomization.foot_friction=0.4,1.0")
+        raise ConfigError(f"override {pair!r} must be KEY=VALUE, a dotted config key and its value, e.g. sim.threads=2")
     key, value = pair.split("=", 1)
     return key.strip(), value.strip()
 

@@ -45,3 +45,11 @@ def test_corrupt_model_file_is_one_clear_error(tmp_path):
     with pytest.raises(ConfigError, match=r"cannot load robot model .*broken.xml") as info:
         make_simulator(SimCfg(num_envs=1, robot=RobotCfg(model_path=str(bad))))
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("command", [["train"], ["bench", "train"], ["eval", "ate", "--checkpoint", "x.pt"]])
+def test_a_set_without_equals_sign_is_one_line_before_any_work(capsys, command):
+    assert cli.main([*command, "--set", "task.sim.threads"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "'task.sim.threads' must be KEY=VALUE" in err
