@@ -80,14 +80,19 @@ def read_record(folder: Path) -> dict:
     return json.loads(path.read_text())
 
 
+def planned_runs(record: dict) -> dict[str, list[int]]:
+    """variant -> the seeds the sweep file names for it, lowest first (one list for all in older records)."""
+    seeds = record["seeds"]
+    return {v: sorted(seeds[v] if isinstance(seeds, dict) else seeds) for v in record["variants"]}
+
+
 def evaluated_runs(folder: Path, record: dict) -> dict[str, list[int]]:
     """variant -> its seeds whose ate.json measured the run's final checkpoint, lowest first, the
     variants in the sweep's order; a run measured before it trained on is one error line, a variant
     with no measured run a note."""
     runs: dict[str, list[int]] = {}
-    seeds = record["seeds"]  # variant -> its seeds (a list, for every variant, in the records of older versions)
-    for variant in record["variants"]:
-        for seed in sorted(seeds[variant] if isinstance(seeds, dict) else seeds):
+    for variant, seeds in planned_runs(record).items():
+        for seed in seeds:
             run = run_dir(folder, variant, seed)
             if not (run / "ate.json").is_file():
                 continue
@@ -113,7 +118,7 @@ def variant_results(folder: Path, record: dict, out: str, variant: str, seeds: l
     config = yaml.safe_load((run_dir(folder, variant, seeds[0]) / "config.yaml").read_text())
     recipe = {"experiment": record["experiment"], "sweep": str(folder), "results": out,
               "num_envs": config["task"]["sim"]["num_envs"], "max_iterations": config["max_iterations"],
-              "device": config["device"]}
+              "device": config["device"], "planned": planned_runs(record)}
     return {"variant": variant, "mean_ate": mean, "mean_ate_ci95": finite_or_none(half), "recipe": recipe,
             "seeds": [{"seed": seed, **report} for seed, report in zip(seeds, reports)]}
 
@@ -192,6 +197,7 @@ def _setup(ates: dict[str, dict]) -> list[str]:
         lines.append(f"- `{variant}`: `{r['experiment']}`, {r['num_envs']} envs, {r['max_iterations']} iterations"
                      f"{per_phase} on {r['device']}; seeds {', '.join(str(s['seed']) for s in seeds)}, measured at "
                      f"iteration {', '.join(str(s['iteration']) for s in seeds)}")
+    lines += _pending(ates)
     protocols = {v: _protocol(data["seeds"][0]) for v, data in ates.items()}
     if len(set(protocols.values())) == 1:
         lines += ["", f"Every seed's final checkpoint was measured with {next(iter(protocols.values()))}."]
@@ -201,6 +207,21 @@ def _setup(ates: dict[str, dict]) -> list[str]:
     return lines + ["", "ATE in m/s. Ours: the mean over seeds +- its 95% interval (Student t over the seeds; none "
                     "for one seed) of each seed's value, itself the mean over the robots of the column's scenarios "
                     "(left and right joints averaged, as the paper's columns are)."]
+
+
+def _pending(ates: dict[str, dict]) -> list[str]:
+    """The runs the sweep file plans that no seed here measured yet, so that a partial table says so."""
+    recipe = next(iter(ates.values()))["recipe"]
+    if "planned" not in recipe:  # written by an older version
+        return []
+    measured = {v: {s["seed"] for s in data["seeds"]} for v, data in ates.items()}
+    pending = {v: [s for s in seeds if s not in measured.get(v, ())] for v, seeds in recipe["planned"].items()}
+    pending = {v: seeds for v, seeds in pending.items() if seeds}
+    if not pending:
+        return ["", f"These are all the runs `{recipe['experiment']}` plans."]
+    runs = "; ".join(f"`{v}` seed{'s' * (len(s) > 1)} {', '.join(map(str, s))}" for v, s in pending.items())
+    return ["", f"`{recipe['experiment']}` also plans runs not measured yet, which every table here leaves out: "
+                f"{runs}."]
 
 
 def _protocol(report: dict) -> str:
@@ -274,14 +295,16 @@ def _ordering(ates: dict[str, dict], tables: dict[str, dict]) -> list[str]:
                          f"| {order} | {overlap} |", order, overlap))
             pair = ""
     holding, overlapping = sum(r[1] == "holds" for r in rows), sum(r[2] == "overlap" for r in rows)
+    both = sum(r[2] != "no interval (one seed)" for r in rows)
+    intervals = (f"where both sides have an interval ({both} of {len(rows)}), they overlap in {overlapping}"
+                 if both else "no comparison has an interval on both sides yet (one seed has none)")
     return ["## The ordering", "",
             "The paper's mean ATE orders the methods "
             f"{_ranked(list(PAPER_TABLE_III), {v: PAPER_TABLE_III[v][-1] for v in PAPER_TABLE_III})}; ours "
             f"{_ranked(list(ours), ours)}.", "",
             "Each pair of methods next to each other in the paper's order (the paper's better first), over all "
             "fault scenarios and over each half: whether our means keep the paper's order, and whether our "
-            f"intervals over seeds overlap. The order holds in {holding} of {len(rows)}; the intervals overlap "
-            f"in {overlapping}.", "",
+            f"intervals over seeds overlap. The order holds in {holding} of {len(rows)}; {intervals}.", "",
             "| pair | over | paper | ours | order | intervals |", "|---|---|---|---|---|---|", *(r[0] for r in rows)]
 
 

@@ -35,14 +35,16 @@ def report(variant, seed, locked, weakened, survival=(1.0, 1.0), alive=(None, No
             "iteration": 849, "mean_ate": statistics.fmean(fault), "protocol": PROTOCOL, "scenarios": scenarios}
 
 
-def write_results(folder, runs):
-    """ate_<variant>.json as `legged-fault report` writes them: variant -> its seeds' reports."""
+def write_results(folder, runs, planned=None):
+    """ate_<variant>.json as `legged-fault report` writes them: variant -> its seeds' reports, with the
+    sweep's plan (variant -> its seeds; default: the runs given)."""
+    planned = planned or {variant: list(range(len(reports))) for variant, reports in runs.items()}
     for variant, reports in runs.items():
         means = [r["mean_ate"] for r in reports]
         mean, half = mean_ci95(means)
         data = {"variant": variant, "mean_ate": mean, "mean_ate_ci95": None if len(means) < 2 else half,
                 "recipe": {"experiment": "experiments/ablation.yaml", "sweep": "runs/ablation", "results": "results",
-                           "num_envs": 1024, "max_iterations": 850, "device": "cpu"},
+                           "num_envs": 1024, "max_iterations": 850, "device": "cpu", "planned": planned},
                 "seeds": [{"seed": s, **r} for s, r in enumerate(reports)]}
         (folder / f"ate_{variant}.json").write_text(json.dumps(data))
 
@@ -132,7 +134,18 @@ def test_readme_says_where_the_ordering_holds_and_where_the_intervals_overlap(re
     assert pair[2].endswith("| mean | 0.1786 < 0.2426 | 0.390 +- 0.025 vs 0.375 +- 0.025 | reversed | overlap |")
     assert rows(text, "| DreamFLEX w/o modulation vs FT-Net |")[2].endswith("| holds | apart |")
     assert rows(text, "| FT-Net vs Kim et al. |")[2].endswith("| reversed | no interval (one seed) |")
-    assert "The order holds in 4 of 9; the intervals overlap in 2." in text
+    assert "The order holds in 4 of 9; where both sides have an interval (6 of 9), they overlap in 2." in text
+
+
+def test_readme_names_the_planned_runs_it_has_no_measurement_of_yet(results, tmp_path_factory):
+    assert "These are all the runs `experiments/ablation.yaml` plans." in readme(results)
+    partial = tmp_path_factory.mktemp("partial")
+    write_results(partial, {"dreamflex": [report("dreamflex", 0, 0.14, 0.62)], "kim": [report("kim", 0, 0.5, 0.5)]},
+                  planned={"dreamflex": [0, 1, 2], "no_fault_vector": [0, 1, 2], "kim": [0]})
+    text = readme(partial)
+    assert ("`experiments/ablation.yaml` also plans runs not measured yet, which every table here leaves out: "
+            "`dreamflex` seeds 1, 2; `no_fault_vector` seeds 0, 1, 2.") in text
+    assert "no comparison has an interval on both sides yet (one seed has none)." in text
 
 
 def test_readme_reads_each_gap_by_survival_and_the_error_while_up(results):
