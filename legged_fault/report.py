@@ -51,6 +51,7 @@ METHODS = {"kim": "Kim et al.", "ftnet": "FT-Net", "no_fault_vector": "DreamFLEX
 ORDER = tuple(METHODS)  # Table III's rows, then the oracle the paper draws only in Fig. 5
 # Fig. 6 for the variant with f_t and the one without, on the paper's FR calf lock and on a limp RR thigh
 TRANSITIONS = (("dreamflex", "no_fault_vector"), ("FR_calf:locked", "RR_thigh:weakened"))
+NO_INTERVAL = "no interval (one seed)"  # a comparison's cell where a side has a single seed
 FALLS = 0.9  # a survival below it reads a gap to the paper as robots falling
 POLICY_KEYS = ("variant", "train_cfg", "obs_layout", "iter", "phase", "format")  # and the acting network's weights
 
@@ -288,14 +289,14 @@ def _ordering(ates: dict[str, dict], tables: dict[str, dict]) -> list[str]:
                 continue
             order = "holds" if (x["mean"] < y["mean"]) == (a < b) else "reversed"
             if x["ci95"] is None or y["ci95"] is None:
-                overlap = "no interval (one seed)"
+                overlap = NO_INTERVAL
             else:
                 overlap = "overlap" if abs(x["mean"] - y["mean"]) <= x["ci95"] + y["ci95"] else "apart"
             rows.append((f"| {pair} | {column} | {a:.4f} {'<' if a < b else '>'} {b:.4f} | {cell(x)} vs {cell(y)} "
                          f"| {order} | {overlap} |", order, overlap))
             pair = ""
     holding, overlapping = sum(r[1] == "holds" for r in rows), sum(r[2] == "overlap" for r in rows)
-    both = sum(r[2] != "no interval (one seed)" for r in rows)
+    both = sum(r[2] != NO_INTERVAL for r in rows)
     intervals = (f"where both sides have an interval ({both} of {len(rows)}), they overlap in {overlapping}"
                  if both else "no comparison has an interval on both sides yet (one seed has none)")
     return ["## The ordering", "",
