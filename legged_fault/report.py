@@ -195,9 +195,12 @@ def _setup(ates: dict[str, dict]) -> list[str]:
     for variant, data in ates.items():
         r, seeds = data["recipe"], data["seeds"]
         per_phase = " per phase (teacher, then student)" if variant == "kim" else ""
+        iterations = [str(s["iteration"]) for s in seeds]
+        if len(set(iterations)) == 1:  # one number for all seeds, as their budget is one
+            iterations = iterations[:1]
         lines.append(f"- `{variant}`: `{r['experiment']}`, {r['num_envs']} envs, {r['max_iterations']} iterations"
-                     f"{per_phase} on {r['device']}; seeds {', '.join(str(s['seed']) for s in seeds)}, measured at "
-                     f"iteration {', '.join(str(s['iteration']) for s in seeds)}")
+                     f"{per_phase} on {r['device']}; {_seed_list([s['seed'] for s in seeds])}, measured at "
+                     f"iteration {', '.join(iterations)}")
     lines += _pending(ates)
     protocols = {v: _protocol(data["seeds"][0]) for v, data in ates.items()}
     if len(set(protocols.values())) == 1:
@@ -220,9 +223,13 @@ def _pending(ates: dict[str, dict]) -> list[str]:
     pending = {v: seeds for v, seeds in pending.items() if seeds}
     if not pending:
         return ["", f"These are all the runs `{recipe['experiment']}` plans."]
-    runs = "; ".join(f"`{v}` seed{'s' * (len(s) > 1)} {', '.join(map(str, s))}" for v, s in pending.items())
+    runs = "; ".join(f"`{v}` {_seed_list(s)}" for v, s in pending.items())
     return ["", f"`{recipe['experiment']}` also plans runs not measured yet, which every table here leaves out: "
                 f"{runs}."]
+
+
+def _seed_list(seeds: list[int]) -> str:
+    return f"seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))}"
 
 
 def _protocol(report: dict) -> str:

@@ -121,6 +121,11 @@ def test_readme_compares_each_line_with_the_paper(results):
     oracle = next(line for line in text.splitlines() if line.startswith("| oracle (`oracle`)"))
     assert oracle.startswith("| oracle (`oracle`) | ours | 1 | 0.100 |")  # no paper row, no interval
     assert "Every seed's final checkpoint was measured with `eval ate`: 100 robots" in text
+    # each variant's recipe line, its seeds and the iteration they were measured at
+    assert "- `dreamflex`: `experiments/ablation.yaml`, 1024 envs, 850 iterations on cpu; seeds 0, 1, 2, measured " \
+           "at iteration 849\n" in text
+    assert "- `oracle`: `experiments/ablation.yaml`, 1024 envs, 850 iterations on cpu; seed 0, measured at " \
+           "iteration 849\n" in text
     assert "(Table III's)" in text and "not Table III's protocol" not in text
 
 
