@@ -169,6 +169,36 @@ def test_logged_gap_is_rsl_rl_symmetry_loss(tmp_path):
     assert ours.item() > 0 and ours.item() == pytest.approx(theirs.item(), rel=1e-5)
 
 
+def test_the_storage_mirrors_each_minibatch_once_as_rsl_rl_would(tmp_path):
+    """The mirror images the storage joins once per update give every epoch's batch exactly what
+    rsl-rl's Symmetry makes of it (and what the estimator's steps learn from)."""
+    from rsl_rl.extensions import Symmetry
+
+    from tests.test_training import make_runner, small_cfg
+
+    runner = make_runner(small_cfg(tmp_path, "dreamflex", **{"algorithm.mirror_augmentation": True}))
+    alg, storage = runner.alg, runner.alg.storage
+    collect(alg, runner.env, runner.cfg["num_steps_per_env"])
+    torch.manual_seed(5)
+    ours = list(storage.mini_batch_generator(2, 2))
+    mirror, storage.mirror = storage.mirror, None
+    torch.manual_seed(5)
+    theirs = list(storage.mini_batch_generator(2, 2))
+    storage.mirror = mirror
+    assert not hasattr(theirs[0], "augmented_observations")
+    assert ours[0].augmented_observations is ours[2].augmented_observations  # once, for both epochs
+    rsl_rl = Symmetry(runner.env, augment, use_data_augmentation=True)
+    for a, b in zip(ours, theirs, strict=True):
+        n = a.observations.batch_size[0]
+        alg.symmetry.augment_batch(a, n)
+        rsl_rl.augment_batch(b, n)
+        assert a.observations.batch_size[0] == 2 * n and set(a.observations.keys()) == set(b.observations.keys())
+        for key in b.observations.keys():
+            assert torch.equal(a.observations[key], b.observations[key]), key
+        for name in ("actions", "old_actions_log_prob", "values", "advantages", "returns"):
+            assert torch.equal(getattr(a, name), getattr(b, name)), name
+
+
 def test_mirrored_training_saves_and_resumes(tmp_path):
     from tests.test_training import small_cfg
 

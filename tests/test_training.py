@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from legged_fault import cli
 from legged_fault.config import ConfigError, to_plain
 from legged_fault.envs.locomotion_env import FaultLocomotionEnv
-from legged_fault.modules.femnet import FEMNet, Targets
+from legged_fault.modules.femnet import FEMNet, FTNetAdaptor, Targets
 from legged_fault.runners.estimator_ppo import NEXT_OBS, EstimatorPPO, fault_metrics
 from legged_fault.runners.mirror import MirrorPPO
 from legged_fault.runners.policy_io import load_policy
@@ -78,6 +78,19 @@ def test_estimator_loss_falls_on_a_fixed_batch():
         opt.step()
     for key in ("lin_vel_mse", "fault_bce", "recon"):
         assert parts[key].item() < 0.5 * first[key].item(), key
+
+
+def test_ftnet_adaptor_reads_the_newest_frames():
+    """A stride-4 window over 50 frames leaves 2 out: they must be the oldest, not o_t and o_{t-1}."""
+    torch.manual_seed(0)
+    net = FTNetAdaptor(history_dim=50 * 45)
+    history = torch.randn(8, 50 * 45)
+    base = net(history).lin_vel
+    for frame, seen in ((0, True), (1, True), (47, True), (48, False), (49, False)):
+        moved = history.clone()
+        moved[:, frame * 45:(frame + 1) * 45] += 1.0  # newest first: frame 0 is o_t
+        changed = (net(moved).lin_vel - base).abs().max().item() > 0
+        assert changed == seen, frame
 
 
 def test_fault_loss_is_bce_on_logits():

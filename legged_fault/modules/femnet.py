@@ -131,7 +131,8 @@ class FTNetAdaptor(nn.Module):
         super().__init__()
         self.obs_dim, self.frames = obs_dim, history_dim // obs_dim
         act = nn.ELU if activation == "elu" else nn.ReLU
-        # temporal convolutions as in RMA-style adaptation modules: 50 -> 11 -> 7 -> 3 frames
+        # temporal convolutions as in RMA-style adaptation modules: 50 -> 11 -> 7 -> 3 frames; the
+        # first window starts at o_t, so the 2 frames a stride of 4 leaves out are the oldest
         self.conv = nn.Sequential(
             nn.Conv1d(obs_dim, channels, kernel_size=8, stride=4), act(),
             nn.Conv1d(channels, channels, kernel_size=5), act(),
@@ -151,8 +152,8 @@ class FTNetAdaptor(nn.Module):
         return []
 
     def forward(self, history: torch.Tensor) -> Estimate:
-        # history is newest first; Conv1d wants (n, channels, time) oldest first
-        frames = history.view(-1, self.frames, self.obs_dim).flip(1).transpose(1, 2)
+        # history is newest first: Conv1d reads (n, channels, time) with time running back from o_t
+        frames = history.view(-1, self.frames, self.obs_dim).transpose(1, 2)
         out = self.head(self.conv(frames))
         return Estimate(out[..., :3], out[..., 3:])
 

@@ -87,7 +87,7 @@ class EstimatorPPO(MirrorPPO):
                 sums["kickstart"] += loss
                 taught += n
             if self.symmetry:  # the estimator learns from the mirrored histories too
-                obs, _ = self.symmetry.data_augmentation_func(env=self.symmetry.env, obs=obs)
+                obs = batch.augmented_observations
             with torch.autocast(torch.device(self.device).type, torch.bfloat16, enabled=self.use_mixed_precision):
                 est = actor.estimate(obs)
                 targets = Targets(obs["base_lin_vel"], obs["fault"], actor.obs_normalizer(obs[NEXT_OBS]))

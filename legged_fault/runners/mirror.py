@@ -1,7 +1,10 @@
-"""PPO's symmetry augmentation for our env: rsl-rl's Symmetry extension calls `augment` on every
-minibatch and appends the left-right mirrored samples (envs/symmetry.py) to it."""
+"""PPO's symmetry augmentation for our env: every minibatch gets its left-right mirrored samples
+(envs/symmetry.py) appended, by `augment` (rsl-rl's data augmentation function) or, for the
+observations, by the storage once per update (runners/storage.py)."""
 
 from __future__ import annotations
+
+from functools import partial
 
 import torch
 import torch.nn.functional as F
@@ -38,8 +41,20 @@ def symmetry_cfg() -> dict:
 
 
 class _LoggedGap(Symmetry):
-    """The logged gap |pi(mirrored o) - mirrored pi(o)|^2 read off the update's own forward pass over
-    the doubled batch (rsl-rl's runs the actor over it once more, for the log alone)."""
+    """rsl-rl's augmentation with the mirrored observations the storage joined once per update
+    (runners/storage.py), and the logged gap |pi(mirrored o) - mirrored pi(o)|^2 read off the
+    update's own forward pass over the doubled batch (rsl-rl's runs the actor over it once more,
+    for the log alone)."""
+
+    def augment_batch(self, batch, original_batch_size: int) -> None:
+        augmented = getattr(batch, "augmented_observations", None)
+        if augmented is None:
+            return super().augment_batch(batch, original_batch_size)
+        _, batch.actions = self.data_augmentation_func(env=self.env, actions=batch.actions)
+        batch.observations = augmented
+        # as rsl-rl's: the rest of the rollout repeated for the mirrored half
+        for name in ("old_actions_log_prob", "values", "advantages", "returns"):
+            setattr(batch, name, getattr(batch, name).repeat(2, 1))
 
     def compute_loss(self, actor, batch, original_batch_size: int) -> torch.Tensor:
         mean, n = actor.output_mean.detach(), original_batch_size
@@ -57,3 +72,4 @@ class MirrorPPO(PPO):
             if symmetry_cfg.get("use_mirror_loss") or not symmetry_cfg.get("use_data_augmentation"):
                 raise ValueError("MirrorPPO supports the data augmentation alone (no mirror loss)")
             self.symmetry = _LoggedGap(**symmetry_cfg)
+            self.storage.mirror = partial(mirrored_obs, self.symmetry.env.mirror)

@@ -5,19 +5,26 @@ epoch, gathering each anew by advanced indexing (`x[idx]`), which on a CPU copie
 fraction of `index_select`'s pace (a 6144-row minibatch of the 225-column history: 1.5 ms against
 0.22 on the 2-core development machine). Here the flattened storage is put in the permutation's
 order once, by `index_select`, and each minibatch is a slice of it: the same samples in the same
-order from the same random draw. The slices are views shared by the epochs, so an update must
-not write into a batch's tensors in place (rsl-rl's PPO and ours rebind them instead).
+order from the same random draw. With a `mirror` (MirrorPPO's symmetry augmentation), each
+minibatch is also joined to its mirror images once per update, as `augmented_observations`:
+rsl-rl mirrors every minibatch anew in every epoch, and the estimator's steps would once more,
+which for the 50-frame history of the ftnet variant took most of an update. The tensors are shared
+by the epochs, so an update must not write into a batch's tensors in place (rsl-rl's PPO and ours
+rebind them instead).
 """
 
 from __future__ import annotations
 
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 
 import torch
 from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
 
 
 class ShuffledStorage(RolloutStorage):
+    mirror: Callable[[TensorDict], TensorDict] | None = None  # observations -> their mirror images
+
     @classmethod
     def adopt(cls, storage: RolloutStorage) -> ShuffledStorage:
         """The storage rsl-rl's `PPO.construct_algorithm` built (it names the class inline), buffers kept."""
@@ -39,11 +46,19 @@ class ShuffledStorage(RolloutStorage):
         actions, values, returns = gathered(self.actions), gathered(self.values), gathered(self.returns)
         log_prob, advantages = gathered(self.actions_log_prob), gathered(self.advantages)
         distribution = tuple(gathered(p) for p in self.distribution_params)
+        cuts = [slice(i * size, (i + 1) * size) for i in range(num_mini_batches)]
+        augmented = None
+        if self.mirror is not None:
+            mirrored = self.mirror(observations)
+            augmented = [torch.cat([observations[rows], mirrored[rows]]) for rows in cuts]
+            del mirrored
         for _ in range(num_epochs):
-            for i in range(num_mini_batches):
-                rows = slice(i * size, (i + 1) * size)
-                yield RolloutStorage.Batch(
+            for i, rows in enumerate(cuts):
+                batch = RolloutStorage.Batch(
                     observations=observations[rows], actions=actions[rows], values=values[rows],
                     advantages=advantages[rows], returns=returns[rows], old_actions_log_prob=log_prob[rows],
                     old_distribution_params=tuple(p[rows] for p in distribution),
                 )
+                if augmented is not None:
+                    batch.augmented_observations = augmented[i]  # [minibatch; its mirror images]
+                yield batch
