@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import os
 import re
 import socket
@@ -164,6 +166,38 @@ def test_film_learns_from_the_ppo_loss_which_stops_at_the_estimates(tmp_path):
             assert p.grad is None or not p.grad.any(), name
     after = film(alg)
     assert all(not torch.equal(before[k], after[k]) for k in before)  # every FiLM tensor moved
+
+
+@pytest.mark.parametrize("variant", ["dreamflex", "ftnet"])
+def test_estimates_held_over_ppos_epochs_leave_the_update_bit_for_bit(tmp_path, monkeypatch, variant):
+    """PPO's epochs reuse each minibatch's estimates (EstimatorActor.holding_estimates): one update
+    is then exactly the one that recomputes them, with fewer estimator passes."""
+    runner = make_runner(small_cfg(tmp_path, variant))
+    alg, actor = runner.alg, runner.alg.actor
+    rollout(runner)
+    start = copy.deepcopy(alg.save())
+    passes = []
+    estimate = actor.estimate
+    monkeypatch.setattr(actor, "estimate", lambda obs: passes.append(obs.batch_size[0]) or estimate(obs))
+
+    def update() -> tuple[dict, int]:
+        alg.load(copy.deepcopy(start), None, True)
+        passes.clear()
+        torch.manual_seed(0)
+        alg.update()
+        return copy.deepcopy(alg.save()), len(passes)
+
+    held, held_passes = update()
+    monkeypatch.setattr(type(actor), "holding_estimates", lambda self: contextlib.nullcontext())
+    fresh, fresh_passes = update()
+    cfg = runner.cfg["algorithm"]
+    epochs, minibatches = cfg["num_learning_epochs"], cfg["num_mini_batches"]
+    # PPO's passes: one per minibatch instead of one per minibatch and epoch; the estimator's own stay
+    assert fresh_passes - held_passes == (epochs - 1) * minibatches
+    for part in ("actor_state_dict", "critic_state_dict"):
+        assert held[part].keys() == fresh[part].keys()
+        for key in held[part]:
+            assert torch.equal(held[part][key], fresh[part][key]), (part, key)
 
 
 def test_film_starts_as_the_identity(tmp_path):

@@ -9,6 +9,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.modules import MLP
@@ -45,6 +48,7 @@ class EstimatorActor(_HistoryMixin, MLPModel):
         self.history_group = history_group
         self.true_inputs: frozenset[str] = frozenset()  # keys of TRUE_INPUTS fed true, not estimated
         self.last_estimate: Estimate | None = None
+        self._held: dict[int, tuple[TensorDict, Estimate]] | None = None  # see holding_estimates
 
     def _get_latent_dim(self) -> int:
         return self.obs_dim + self._feature_dim
@@ -62,15 +66,35 @@ class EstimatorActor(_HistoryMixin, MLPModel):
     def estimate(self, obs: TensorDict) -> Estimate:
         return self.estimator(self.normalized_history(obs))
 
+    @contextmanager
+    def holding_estimates(self) -> Iterator[None]:
+        """Within, a batch's estimates for the policy are computed once and reused: PPO's epochs
+        revisit the same minibatch objects (runners/storage.py) while the estimator and the
+        normaliser stand still, and for the ftnet variant's 50 frames the recomputing took a
+        fifth of an update."""
+        self._held = {}
+        try:
+            yield
+        finally:
+            self._held = None
+
+    def _policy_estimate(self, obs: TensorDict) -> Estimate:
+        held = None if self._held is None else self._held.get(id(obs))
+        if held is not None and held[0] is obs:
+            return held[1]
+        with torch.no_grad():  # the PPO loss stops at the estimates: the encoder learns from L_FEM alone
+            est = self.estimate(obs)
+        if self._held is not None:
+            self._held[id(obs)] = (obs, est)  # the batch held too, so that no other takes its id
+        return est
+
     def fed_truth(self, obs: TensorDict) -> dict[str, torch.Tensor]:
         """The true values that stand in for estimates (`true_inputs`), by TRUE_INPUTS key."""
         return {key: obs[group] for key, group in TRUE_INPUTS.items() if key in self.true_inputs}
 
     def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
         o = super().get_latent(obs, masks, hidden_state)
-        with torch.no_grad():  # the PPO loss stops at the estimates: the encoder learns from L_FEM alone
-            est = self.estimate(obs)
-        self.last_estimate = est
+        self.last_estimate = est = self._policy_estimate(obs)
         # FiLM (FEMNet's policy_parameters) runs outside no_grad: it learns from the PPO loss
         return torch.cat([o, self.estimator.features(est, **self.fed_truth(obs))], dim=-1)
 

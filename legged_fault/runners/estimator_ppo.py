@@ -73,7 +73,8 @@ class EstimatorPPO(MirrorPPO):
         super().process_env_step(obs, rewards, dones, extras)
 
     def update(self) -> dict[str, float]:
-        losses = super().update()  # leaves the stored batch in place (it only rewinds the cursor)
+        with self._raw_actor.holding_estimates():  # the estimator stands still while PPO steps
+            losses = super().update()  # leaves the stored batch in place (it only rewinds the cursor)
         sums: dict[str, float] = {}
         count = taught = 0
         actor, estimator = self._raw_actor, self._raw_actor.estimator

@@ -47,15 +47,18 @@ class ShuffledStorage(RolloutStorage):
         log_prob, advantages = gathered(self.actions_log_prob), gathered(self.advantages)
         distribution = tuple(gathered(p) for p in self.distribution_params)
         cuts = [slice(i * size, (i + 1) * size) for i in range(num_mini_batches)]
+        # one observation batch object per minibatch for every epoch: the actor may hold its
+        # estimates by batch (EstimatorActor.holding_estimates)
+        parts = [observations[rows] for rows in cuts]
         augmented = None
         if self.mirror is not None:
             mirrored = self.mirror(observations)
-            augmented = [torch.cat([observations[rows], mirrored[rows]]) for rows in cuts]
+            augmented = [torch.cat([part, mirrored[rows]]) for part, rows in zip(parts, cuts)]
             del mirrored
         for _ in range(num_epochs):
             for i, rows in enumerate(cuts):
                 batch = RolloutStorage.Batch(
-                    observations=observations[rows], actions=actions[rows], values=values[rows],
+                    observations=parts[i], actions=actions[rows], values=values[rows],
                     advantages=advantages[rows], returns=returns[rows], old_actions_log_prob=log_prob[rows],
                     old_distribution_params=tuple(p[rows] for p in distribution),
                 )
