@@ -7,10 +7,10 @@ fraction of `index_select`'s pace (a 6144-row minibatch of the 225-column histor
 order once, by `index_select`, and each minibatch is a slice of it: the same samples in the same
 order from the same random draw. With a `mirror` (MirrorPPO's symmetry augmentation), each
 minibatch is also joined to its mirror images once per update, as `augmented_observations`:
-rsl-rl mirrors every minibatch anew in every epoch, and the estimator's steps would once more,
-which for the 50-frame history of the ftnet variant took most of an update. The tensors are shared
-by the epochs, so an update must not write into a batch's tensors in place (rsl-rl's PPO and ours
-rebind them instead).
+rsl-rl mirrors every minibatch anew in every epoch, and the estimator's steps did once more,
+which for the ftnet variant's 50-frame history cost an eighth of an update. The tensors are
+shared by the epochs, so an update must not write into a batch's tensors in place (rsl-rl's PPO
+and ours rebind them instead).
 """
 
 from __future__ import annotations
