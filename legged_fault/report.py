@@ -2,10 +2,10 @@
 
 In `out`, from each run's ate.json: ate_<variant>.json (every seed's report, the mean ATE over seeds
 and the recipe), summary.md / summary.json (sweep.summarize's tables), curves.png (Fig. 5, one line
-per variant), transition_<variant>_<joint>_<kind>.png / .json (Fig. 6: TRANSITIONS), <variant>/model.pt
-(the lowest seed's final checkpoint cut to its policy, slim_checkpoint) with the run's config.yaml
-beside it, and README.md, written by `readme` from the JSON files alone, so that it can be checked
-against them.
+per variant, from the runs whose training log the sweep folder holds), transition_<variant>_<joint>_
+<kind>.png / .json (Fig. 6: TRANSITIONS), <variant>/model.pt (the lowest seed's final checkpoint cut
+to its policy, slim_checkpoint) with the run's config.yaml beside it, and README.md, written by
+`readme` from the JSON files alone, so that it can be checked against them.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from legged_fault.evaluation.transition import evaluate_transition
 from legged_fault.metrics import mean_ci95
 from legged_fault.runners.policy_io import policy_role, read_policy_checkpoint
 from legged_fault.sweep import RECORD, cell, over_seeds, read_reports, run_dir, summarize
+from legged_fault.tb_logs import event_files
 from legged_fault.train import checkpoints
 
 # Table III of the paper: ATE (m/s) in Isaac Gym, 100 robots on fractal noise of 0.12 m commanded
@@ -111,8 +112,14 @@ def evaluated_runs(folder: Path, record: dict) -> dict[str, list[int]]:
     return runs
 
 
+def logged_seeds(folder: Path, variant: str, seeds: list[int]) -> list[int]:
+    """The seeds whose run folder holds its training log (a run copied in may have lost it)."""
+    return [seed for seed in seeds if event_files(run_dir(folder, variant, seed))]
+
+
 def variant_results(folder: Path, record: dict, out: str, variant: str, seeds: list[int]) -> dict:
-    """ate_<variant>.json: the mean ATE over seeds, the recipe, and every seed's ate.json."""
+    """ate_<variant>.json: the mean ATE over seeds, the recipe, the seeds the learning curves draw
+    (those with a training log), and every seed's ate.json."""
     reports = read_reports(folder, variant, seeds)
     means = [r["mean_ate"] for r in reports if r["mean_ate"] is not None]
     mean, half = mean_ci95(means) if means else (None, None)
@@ -121,6 +128,7 @@ def variant_results(folder: Path, record: dict, out: str, variant: str, seeds: l
               "num_envs": config["task"]["sim"]["num_envs"], "max_iterations": config["max_iterations"],
               "device": config["device"], "planned": planned_runs(record)}
     return {"variant": variant, "mean_ate": mean, "mean_ate_ci95": finite_or_none(half), "recipe": recipe,
+            "logged_seeds": logged_seeds(folder, variant, seeds),
             "seeds": [{"seed": seed, **report} for seed, report in zip(seeds, reports)]}
 
 
@@ -151,8 +159,14 @@ def write_report(sweep: str, out: str) -> Path:
         print(f"report: {variant}: {len(seeds)} seeds, {finals[variant]} -> {dest / variant / 'model.pt'}",
               file=sys.stderr, flush=True)
     summarize(folder, runs, dest)
-    plot_curves([str(run_dir(folder, v, s)) for v, seeds in runs.items() for s in seeds], str(dest / "curves.png"),
-                by_variant=True)
+    logged = [run_dir(folder, v, s) for v, seeds in runs.items() for s in logged_seeds(folder, v, seeds)]
+    for run in (run_dir(folder, v, s) for v, seeds in runs.items() for s in seeds):
+        if run not in logged:
+            print(f"report: {run} holds no training log: in the tables, not in curves.png", file=sys.stderr)
+    if logged:
+        plot_curves(list(map(str, logged)), str(dest / "curves.png"), by_variant=True)
+    else:  # no figure, rather than an earlier report's
+        (dest / "curves.png").unlink(missing_ok=True)
     for variant in (v for v in TRANSITIONS[0] if v in runs):
         for fault in TRANSITIONS[1]:
             name = transition_name(variant, fault)
@@ -184,7 +198,7 @@ def readme(results: Path) -> str:
         "beside it (`ate_<variant>.json`: every seed's `eval ate` report; `transition_*.json`); "
         "`tests/test_results.py` checks that it matches them.", "",
         *_setup(ates), "", *_table_iii(ates, tables), "", *_ordering(ates, tables), "",
-        *_differences(ates, tables), "", *_fault_scores(ates, tables), "", *_figures(transitions), "",
+        *_differences(ates, tables), "", *_fault_scores(ates, tables), "", *_figures(ates, transitions), "",
         *_commands(ates, transitions),
     ]
     return "\n".join(lines) + "\n"
@@ -374,10 +388,21 @@ def _fault_scores(ates: dict[str, dict], tables: dict[str, dict]) -> list[str]:
     return lines
 
 
-def _figures(transitions: list[dict]) -> list[str]:
-    lines = ["## Figures", "", "Fig. 5, the learning curves: one line per variant, the mean over its seeds, in the "
-             "band from its lowest seed to its highest (the tables give the 95% intervals).", "",
-             "![learning curves](curves.png)"]
+def _figures(ates: dict[str, dict], transitions: list[dict]) -> list[str]:
+    seeds = {v: [s["seed"] for s in data["seeds"]] for v, data in ates.items()}
+    # files written before the report recorded logged_seeds drew every seed
+    undrawn = {v: [s for s in seeds[v] if s not in data.get("logged_seeds", seeds[v])] for v, data in ates.items()}
+    lines = ["## Figures", ""]
+    if any(len(undrawn[v]) < len(seeds[v]) for v in ates):
+        lines += ["Fig. 5, the learning curves: one line per variant, the mean over its seeds, in the band from its "
+                  "lowest seed to its highest (the tables give the 95% intervals).", "",
+                  "![learning curves](curves.png)"]
+    if any(undrawn.values()):
+        if len(lines) > 2:
+            lines.append("")
+        lines.append("Runs without a training log in the sweep folder, in the tables but not in the curves: "
+                     + "; ".join(f"`{v}` seed{'s' * (len(s) > 1)} {', '.join(map(str, s))}"
+                                 for v, s in undrawn.items() if s) + ".")
     if not transitions:
         return lines
     lines += ["", "Fig. 6, a joint failing in mid-walk (one robot on flat ground; the paper's was in Gazebo):", "",
@@ -403,7 +428,7 @@ def _commands(ates: dict[str, dict], transitions: list[dict]) -> list[str]:
             folder = f"{sweep}/{variant}/seed_{s['seed']}"
             trains.append(shlex.join(["legged-fault", "train", "--experiment", data["recipe"]["experiment"],
                                       "--variant", variant, "--seed", str(s["seed"]), "--log-dir", folder]))
-            evals.append(_ate_command(s, f"{folder}/ate.json"))
+            evals.append(_ate_command(s, folder))
     shows = [shlex.join(["legged-fault", "eval", "transition", "--checkpoint", t["checkpoint"], "--fault", t["fault"],
                          "--onset", f"{t['onset']:g}", "--seconds", f"{t['seconds']:g}", "--command",
                          _vector(t["command"]), "--seed", str(t["seed"]),
@@ -421,9 +446,11 @@ def _commands(ates: dict[str, dict], transitions: list[dict]) -> list[str]:
             *(["", "whose Fig. 6 runs are", "", "```", *shows, "```"] if shows else [])]
 
 
-def _ate_command(report: dict, json_path: str) -> str:
+def _ate_command(report: dict, folder: str) -> str:
+    """The run's measurement, in the sweep folder as it stands (the report names where the run was measured)."""
     p = report["protocol"]
-    args = ["legged-fault", "eval", "ate", "--checkpoint", report["checkpoint"], "--num-envs", str(p["num_envs"]),
+    checkpoint = f"{folder}/{Path(report['checkpoint']).name}"
+    args = ["legged-fault", "eval", "ate", "--checkpoint", checkpoint, "--num-envs", str(p["num_envs"]),
             "--terrain", p["terrain"], "--command", _vector(p["command"]), "--seconds", f"{p['seconds']:g}",
             "--seed", str(p["seed"])]
     names = [s["name"] for s in report["scenarios"]]
@@ -432,4 +459,4 @@ def _ate_command(report: dict, json_path: str) -> str:
     args += [a for pair in p.get("overrides", []) for a in ("--set", pair)]
     if p["true_inputs"]:
         args += ["--true-inputs", ",".join(p["true_inputs"])]
-    return shlex.join([*args, "--json", json_path])
+    return shlex.join([*args, "--json", f"{folder}/ate.json"])

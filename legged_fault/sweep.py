@@ -28,7 +28,7 @@ from legged_fault.evaluation.ate import MEAN_COLUMNS, TABLE_COLUMNS, check_eval_
 from legged_fault.evaluation.protocol import finite_or_none
 from legged_fault.metrics import mean_ci95
 from legged_fault.runners.variants import check_variant
-from legged_fault.tb_logs import read_scalars
+from legged_fault.tb_logs import event_files, read_scalars
 from legged_fault.train import (
     TrainCfg,
     checkpoints,
@@ -60,6 +60,9 @@ def check_seeds(seeds, where: str) -> list[int]:
 
 
 def final_metrics(run_dir: Path, tail: float = 0.1) -> dict[str, float]:
+    """The training-log metrics of a run; none for a run folder copied in without its event files."""
+    if not event_files(run_dir):
+        return {}
     scalars = read_scalars(run_dir)
     out = {}
     for name, tag in METRICS.items():
@@ -164,7 +167,7 @@ def read_reports(out: Path, variant: str, seeds: list[int]) -> list[dict]:
 
 def variant_summary(out: Path, variant: str, seeds: list[int]) -> dict:
     """One variant's row of the summary: its seeds, the iteration each was measured at, the Table III
-    metrics over seeds, and the training-log metrics over seeds."""
+    metrics over seeds, and the training-log metrics over the seeds whose event files it has."""
     reports = read_reports(out, variant, seeds)
     training: dict[str, list[float]] = {}
     for seed in seeds:

@@ -3,6 +3,7 @@ as mean and 95% interval over seeds; the results folder `legged-fault report` wr
 
 import json
 import math
+import shutil
 import statistics
 
 import pytest
@@ -14,6 +15,7 @@ from legged_fault import cli
 from legged_fault.metrics import mean_ci95
 from legged_fault.report import POLICY_KEYS, evaluated_runs, read_record, readme
 from legged_fault.runners.policy_io import layout_policy, read_policy_checkpoint
+from legged_fault.sweep import final_metrics
 from tests.test_eval import png_size
 
 # the Table III protocol cut to a few robots, a fraction of a second and two columns of each kind
@@ -127,6 +129,31 @@ def test_report_writes_the_results_folder(tiny_sweep, tmp_path):
     assert text == readme(results)
     assert "| DreamFLEX vs DreamFLEX w/o joint fault vector | locked mean |" in text
     assert "not Table III's protocol: num_envs 2, not 100" in text
+
+
+def test_report_publishes_a_run_without_its_training_log_in_the_tables_alone(tiny_sweep, tmp_path, capsys):
+    _, out = tiny_sweep
+    copied = tmp_path / "sweep"
+    shutil.copytree(out, copied)
+    lost = copied / "no_fault_vector" / "seed_1"
+    for events in lost.glob("events.out.tfevents*"):
+        events.unlink()
+    results = tmp_path / "results"
+    assert cli.main(["report", str(copied), "--out", str(results)]) == 0
+    printed = capsys.readouterr()
+    assert f"{lost} holds no training log" in printed.err and "plot curves: 3 runs in 2 lines" in printed.out
+    data = json.loads((results / "ate_no_fault_vector.json").read_text())
+    assert [s["seed"] for s in data["seeds"]] == [0, 1] and data["logged_seeds"] == [0]
+    assert json.loads((results / "ate_dreamflex.json").read_text())["logged_seeds"] == [0, 1]
+    row = json.loads((results / "summary.json").read_text())["no_fault_vector"]
+    assert row["seeds"] == [0, 1] and row["ate"]["mean"]["ci95"] is not None  # both seeds in the tables
+    alone = final_metrics(copied / "no_fault_vector" / "seed_0")["lin_vel_error"]
+    assert row["training"]["lin_vel_error"] == {"mean": pytest.approx(alone), "ci95": None}
+    text = (results / "README.md").read_text()
+    assert text == readme(results) and "![learning curves](curves.png)" in text
+    assert "in the tables but not in the curves: `no_fault_vector` seed 1." in text
+    # the commands name the copied folder, not the one the runs were measured in
+    assert f"--checkpoint {lost}/model_0.pt" in text and f"--json {lost}/ate.json" in text and str(out) not in text
 
 
 @pytest.mark.parametrize("eval_options, words", [

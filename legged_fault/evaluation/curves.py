@@ -86,5 +86,6 @@ def plot_curves(run_dirs: list[str], out: str, by_variant: bool = False, tags: l
             raise ConfigError(f"run {run!r} logged none of {', '.join(panels)}; it logged {known}, ...")
     figure = curves_figure({label: [scalars[run] for run in runs] for label, runs in groups.items()}, panels)
     write_atomic(path, lambda f: figure.savefig(f, format="png", dpi=120))
-    print(f"plot curves: {len(run_dirs)} runs in {len(groups)} lines -> {path}")
+    lines = f"{len(groups)} line{'s' * (len(groups) != 1)}"
+    print(f"plot curves: {len(run_dirs)} run{'s' * (len(run_dirs) != 1)} in {lines} -> {path}")
     return path
