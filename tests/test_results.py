@@ -1,6 +1,8 @@
 """The committed results/ folder (`legged-fault report runs/ablation --out results`): each checkpoint
-walks, and the README is the one its JSON files give."""
+walks, the README is the one its JSON files give, and the sweep folder archived in the lab notebook
+holds every run it publishes."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -8,10 +10,13 @@ import torch
 
 from legged_fault.evaluation.protocol import eval_task, rollout_checkpoint, scenario
 from legged_fault.metrics import absolute_tracking_error
-from legged_fault.report import readme
+from legged_fault.report import readme, slim_checkpoint
 from legged_fault.runners.policy_io import history_frames, read_policy_checkpoint
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "results"
+# the sweep folder (`runs/ablation`) as git keeps it: a new machine restores it from here
+ARCHIVE = ROOT / "docs" / "lab_notebook" / "runs" / "ablation"
 # every variant's checkpoint, the default's at least: a folder that lost it fails, not skips
 MODELS = sorted({*RESULTS.glob("*/model.pt"), RESULTS / "dreamflex" / "model.pt"})
 
@@ -38,3 +43,23 @@ def test_each_committed_checkpoint_walks_10_s_at_1_m_s_on_flat_ground(model, one
 def test_the_committed_readme_is_the_one_its_json_files_give():
     path = RESULTS / "README.md"
     assert path.read_text() == readme(RESULTS), "results/README.md is stale: run `legged-fault report`"
+
+
+@pytest.mark.parametrize("ate", sorted(RESULTS.glob("ate_*.json")), ids=lambda p: p.stem)
+def test_the_notebook_archives_every_published_run(ate):
+    data = json.loads(ate.read_text())
+    variant, seeds = data["variant"], [entry["seed"] for entry in data["seeds"]]
+    for entry in data["seeds"]:
+        run = ARCHIVE / variant / f"seed_{entry['seed']}"
+        report = json.loads((run / "ate.json").read_text())
+        assert report == {k: v for k, v in entry.items() if k != "seed"}, f"{run}/ate.json is not the published one"
+        assert (run / Path(report["checkpoint"]).name).is_file() and (run / "config.yaml").is_file()
+    # results/<variant>/model.pt is the lowest seed's final checkpoint, cut to its policy
+    first = ARCHIVE / variant / f"seed_{min(seeds)}"
+    final = first / Path(json.loads((first / "ate.json").read_text())["checkpoint"]).name
+    archived = slim_checkpoint(torch.load(final, map_location="cpu", weights_only=False))
+    published = torch.load(RESULTS / variant / "model.pt", map_location="cpu", weights_only=False)
+    assert archived.keys() == published.keys()
+    weights = next(k for k in published if k.endswith("_state_dict"))
+    assert all(torch.equal(archived[weights][k], t) for k, t in published[weights].items())
+    assert json.loads((ARCHIVE / "sweep.json").read_text())["seeds"][variant][:len(seeds)] == seeds
