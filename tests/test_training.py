@@ -95,6 +95,21 @@ def test_ftnet_adaptor_reads_the_newest_frames():
         assert changed == seen, frame
 
 
+def test_ftnet_adaptor_computes_the_convolutions_it_holds():
+    """Its first convolution reads the stored layout as a channels-last image: the same numbers as
+    the Conv1d stack run on (n, channels, time), values and weight gradients."""
+    torch.manual_seed(0)
+    net = FTNetAdaptor(history_dim=50 * 45)
+    history = torch.randn(16, 50 * 45)
+    out = net(history)
+    ours = torch.autograd.grad(torch.cat([out.lin_vel, out.fault_logits], 1).square().sum(), list(net.parameters()))
+    reference = net.head(net.conv(history.view(16, 50, 45).transpose(1, 2)))
+    theirs = torch.autograd.grad(reference.square().sum(), list(net.parameters()))
+    torch.testing.assert_close(torch.cat([out.lin_vel, out.fault_logits], 1), reference, rtol=1e-5, atol=1e-6)
+    for a, b in zip(ours, theirs):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
 def test_fault_loss_is_bce_on_logits():
     net = FEMNet(history_dim=45)
     est = net(torch.zeros(4, 45))
@@ -198,6 +213,40 @@ def test_estimates_held_over_ppos_epochs_leave_the_update_bit_for_bit(tmp_path, 
         assert held[part].keys() == fresh[part].keys()
         for key in held[part]:
             assert torch.equal(held[part][key], fresh[part][key]), (part, key)
+
+
+@pytest.mark.parametrize("variant", ["dreamflex", "ftnet"])
+def test_histories_held_over_an_updates_epochs_leave_it_bit_for_bit(tmp_path, monkeypatch, variant):
+    """An update normalises each minibatch's history once (holding_histories), not in every epoch:
+    the update is exactly the one that normalises anew."""
+    runner = make_runner(small_cfg(tmp_path, variant))
+    alg, actor = runner.alg, runner.alg.actor
+    rollout(runner)
+    start = copy.deepcopy(alg.save())
+    normalised = []
+    forward = actor.obs_normalizer.forward
+    monkeypatch.setattr(actor.obs_normalizer, "forward", lambda x: normalised.append(x.shape) or forward(x))
+
+    def update() -> tuple[dict, int]:
+        alg.load(copy.deepcopy(start), None, True)
+        normalised.clear()
+        torch.manual_seed(0)
+        alg.update()
+        return copy.deepcopy(alg.save()), sum(len(shape) == 3 for shape in normalised)  # histories: (n, H, 45)
+
+    held, held_calls = update()
+    monkeypatch.setattr(type(actor), "holding_histories", lambda self: contextlib.nullcontext())
+    fresh, fresh_calls = update()
+    cfg = runner.cfg["algorithm"]
+    epochs, minibatches = cfg["num_learning_epochs"], cfg["num_mini_batches"]
+    # PPO's estimates are held already (one history per minibatch); the estimator's own steps now
+    # normalise each minibatch once, not once per epoch
+    assert (held_calls, fresh_calls) == (2 * minibatches, (1 + epochs) * minibatches)
+    for part in ("actor_state_dict", "critic_state_dict", "estimator_optimizer_state_dict"):
+        assert held[part].keys() == fresh[part].keys()
+        for key in held[part]:
+            if isinstance(held[part][key], torch.Tensor):
+                assert torch.equal(held[part][key], fresh[part][key]), (part, key)
 
 
 def test_film_starts_as_the_identity(tmp_path):

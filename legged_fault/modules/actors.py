@@ -29,12 +29,31 @@ class _HistoryMixin:
     obs_normalizer: torch.nn.Module
     obs_dim: int
     history_group: str
+    _held_histories: dict[int, tuple[TensorDict, torch.Tensor]] | None = None  # see holding_histories
 
     def normalized_history(self, obs: TensorDict) -> torch.Tensor:
         """The history with each frame normalised by the policy's own o_t normaliser."""
+        held = None if self._held_histories is None else self._held_histories.get(id(obs))
+        if held is not None and held[0] is obs:
+            return held[1]
         history = obs[self.history_group]
         frames = history.view(history.shape[0], -1, self.obs_dim)
-        return self.obs_normalizer(frames).reshape(history.shape)
+        normalized = self.obs_normalizer(frames).reshape(history.shape)
+        if self._held_histories is not None:
+            self._held_histories[id(obs)] = (obs, normalized)  # the batch held too, so that no other takes its id
+        return normalized
+
+    @contextmanager
+    def holding_histories(self) -> Iterator[None]:
+        """Within, each batch's normalised history is computed once and reused: an update's epochs
+        revisit the same minibatch objects (runners/storage.py) while the normaliser stands still,
+        and for the ftnet variant's 50 frames normalising anew in every estimator step took a tenth
+        of an update."""
+        self._held_histories = {}
+        try:
+            yield
+        finally:
+            self._held_histories = None
 
 
 class EstimatorActor(_HistoryMixin, MLPModel):

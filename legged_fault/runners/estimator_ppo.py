@@ -73,6 +73,10 @@ class EstimatorPPO(MirrorPPO):
         super().process_env_step(obs, rewards, dones, extras)
 
     def update(self) -> dict[str, float]:
+        with self._raw_actor.holding_histories():  # the normaliser stands still for the whole update
+            return self._update()
+
+    def _update(self) -> dict[str, float]:
         with self._raw_actor.holding_estimates():  # the estimator stands still while PPO steps
             losses = super().update()  # leaves the stored batch in place (it only rewinds the cursor)
         sums: dict[str, float] = {}
