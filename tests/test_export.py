@@ -119,6 +119,17 @@ def test_a_variant_without_fault_estimates_exports_what_it_has(tmp_path, tiny_ru
     assert [tuple(o.shape) for o in outputs] == [(2, 12), (2, 3)]
 
 
+def test_the_ftnet_adaptor_exports_to_onnx_and_matches_torch(tmp_path, tiny_run):
+    """Its 50-frame convolutions (the first read as a channels-last image) run in onnxruntime."""
+    checkpoint, folder = tiny_run("ftnet"), tmp_path / "ftnet"
+    assert cli.main(["export", "--checkpoint", str(checkpoint), "--format", "onnx", "--out", str(folder)]) == 0
+    session = onnxruntime.InferenceSession(str(folder / "policy.onnx"), providers=["CPUExecutionProvider"])
+    history = torch.randn(4, 50 * 45, generator=torch.Generator().manual_seed(7))
+    got = session.run(None, {"history": history.numpy()})
+    for a, b in zip(got, torch_outputs(checkpoint, history), strict=True):
+        assert a.shape == b.shape and np.abs(a - b).max() < 1e-5
+
+
 def test_a_policy_of_privileged_observations_is_refused(tmp_path, tiny_run, capsys):
     argv = ["export", "--checkpoint", str(tiny_run("oracle")), "--format", "onnx", "--out", str(tmp_path / "e")]
     assert cli.main(argv) == 2
