@@ -101,11 +101,12 @@ def test_ftnet_adaptor_computes_the_convolutions_it_holds():
     torch.manual_seed(0)
     net = FTNetAdaptor(history_dim=50 * 45)
     history = torch.randn(16, 50 * 45)
-    out = net(history)
-    ours = torch.autograd.grad(torch.cat([out.lin_vel, out.fault_logits], 1).square().sum(), list(net.parameters()))
+    est = net(history)
+    out = torch.cat([est.lin_vel, est.fault_logits], 1)
+    ours = torch.autograd.grad(out.square().sum(), list(net.parameters()))
     reference = net.head(net.conv(history.view(16, 50, 45).transpose(1, 2)))
     theirs = torch.autograd.grad(reference.square().sum(), list(net.parameters()))
-    torch.testing.assert_close(torch.cat([out.lin_vel, out.fault_logits], 1), reference, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(out, reference, rtol=1e-5, atol=1e-6)
     for a, b in zip(ours, theirs):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
 

@@ -9,8 +9,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager
+from typing import Generic, TypeVar
 
 import torch
 from rsl_rl.models import MLPModel
@@ -24,36 +25,57 @@ from legged_fault.modules.femnet import Estimate
 # true v_t or f_t, to tell the estimator's error from the policy's
 TRUE_INPUTS = {"lin_vel": "base_lin_vel", "fault": "fault"}
 
+T = TypeVar("T")
+
+
+class _HeldByBatch(Generic[T]):
+    """A value computed once per batch object while `holding()`: an update's epochs revisit the
+    same minibatch objects (runners/storage.py). Outside, `get` computes anew."""
+
+    def __init__(self) -> None:
+        self._held: dict[int, tuple[TensorDict, T]] | None = None
+
+    @contextmanager
+    def holding(self) -> Iterator[None]:
+        self._held = {}
+        try:
+            yield
+        finally:
+            self._held = None
+
+    def get(self, obs: TensorDict, compute: Callable[[], T]) -> T:
+        if self._held is None:
+            return compute()
+        held = self._held.get(id(obs))
+        if held is None or held[0] is not obs:
+            held = self._held[id(obs)] = (obs, compute())  # the batch held too, so that no other takes its id
+        return held[1]
+
 
 class _HistoryMixin:
     obs_normalizer: torch.nn.Module
     obs_dim: int
     history_group: str
-    _held_histories: dict[int, tuple[TensorDict, torch.Tensor]] | None = None  # see holding_histories
+    _histories: _HeldByBatch[torch.Tensor]
+
+    def _init_history(self, history_group: str) -> None:
+        self.history_group = history_group
+        self._histories = _HeldByBatch()
 
     def normalized_history(self, obs: TensorDict) -> torch.Tensor:
         """The history with each frame normalised by the policy's own o_t normaliser."""
-        held = None if self._held_histories is None else self._held_histories.get(id(obs))
-        if held is not None and held[0] is obs:
-            return held[1]
-        history = obs[self.history_group]
-        frames = history.view(history.shape[0], -1, self.obs_dim)
-        normalized = self.obs_normalizer(frames).reshape(history.shape)
-        if self._held_histories is not None:
-            self._held_histories[id(obs)] = (obs, normalized)  # the batch held too, so that no other takes its id
-        return normalized
+        def normalize() -> torch.Tensor:
+            history = obs[self.history_group]
+            frames = history.view(history.shape[0], -1, self.obs_dim)
+            return self.obs_normalizer(frames).reshape(history.shape)
 
-    @contextmanager
-    def holding_histories(self) -> Iterator[None]:
-        """Within, each batch's normalised history is computed once and reused: an update's epochs
-        revisit the same minibatch objects (runners/storage.py) while the normaliser stands still,
-        and for the ftnet variant's 50 frames normalising anew in every estimator step took a tenth
-        of an update."""
-        self._held_histories = {}
-        try:
-            yield
-        finally:
-            self._held_histories = None
+        return self._histories.get(obs, normalize)
+
+    def holding_histories(self) -> AbstractContextManager[None]:
+        """Within, each batch's normalised history is computed once and reused, while the
+        normaliser stands still: for the ftnet variant's 50 frames, normalising anew in every
+        estimator step took a tenth of an update."""
+        return self._histories.holding()
 
 
 class EstimatorActor(_HistoryMixin, MLPModel):
@@ -64,10 +86,10 @@ class EstimatorActor(_HistoryMixin, MLPModel):
         self._feature_dim = est.feature_dim  # needed by MLPModel.__init__, before submodules may be set
         super().__init__(obs, obs_groups, obs_set, output_dim, **mlp_cfg)
         self.estimator = est
-        self.history_group = history_group
+        self._init_history(history_group)
         self.true_inputs: frozenset[str] = frozenset()  # keys of TRUE_INPUTS fed true, not estimated
         self.last_estimate: Estimate | None = None
-        self._held: dict[int, tuple[TensorDict, Estimate]] | None = None  # see holding_estimates
+        self._estimates: _HeldByBatch[Estimate] = _HeldByBatch()  # see holding_estimates
 
     def _get_latent_dim(self) -> int:
         return self.obs_dim + self._feature_dim
@@ -85,27 +107,18 @@ class EstimatorActor(_HistoryMixin, MLPModel):
     def estimate(self, obs: TensorDict) -> Estimate:
         return self.estimator(self.normalized_history(obs))
 
-    @contextmanager
-    def holding_estimates(self) -> Iterator[None]:
-        """Within, a batch's estimates for the policy are computed once and reused: PPO's epochs
-        revisit the same minibatch objects (runners/storage.py) while the estimator and the
-        normaliser stand still, and for the ftnet variant's 50 frames the recomputing took a
-        fifth of an update."""
-        self._held = {}
-        try:
-            yield
-        finally:
-            self._held = None
+    def holding_estimates(self) -> AbstractContextManager[None]:
+        """Within, a batch's estimates for the policy are computed once and reused, while the
+        estimator and the normaliser stand still (PPO's epochs): for the ftnet variant's 50
+        frames the recomputing took a fifth of an update."""
+        return self._estimates.holding()
 
     def _policy_estimate(self, obs: TensorDict) -> Estimate:
-        held = None if self._held is None else self._held.get(id(obs))
-        if held is not None and held[0] is obs:
-            return held[1]
-        with torch.no_grad():  # the PPO loss stops at the estimates: the encoder learns from L_FEM alone
-            est = self.estimate(obs)
-        if self._held is not None:
-            self._held[id(obs)] = (obs, est)  # the batch held too, so that no other takes its id
-        return est
+        def estimate() -> Estimate:
+            with torch.no_grad():  # the PPO loss stops at the estimates: the encoder learns from L_FEM alone
+                return self.estimate(obs)
+
+        return self._estimates.get(obs, estimate)
 
     def fed_truth(self, obs: TensorDict) -> dict[str, torch.Tensor]:
         """The true values that stand in for estimates (`true_inputs`), by TRUE_INPUTS key."""
@@ -124,7 +137,7 @@ class HistoryEncoderActor(_HistoryMixin, MLPModel):
                  **mlp_cfg) -> None:
         self._latent = latent_dim
         super().__init__(obs, obs_groups, obs_set, output_dim, **mlp_cfg)
-        self.history_group = history_group
+        self._init_history(history_group)
         self.encoder = MLP(obs[history_group].shape[-1], latent_dim, encoder_dims, mlp_cfg.get("activation", "elu"))
 
     def _get_latent_dim(self) -> int:
