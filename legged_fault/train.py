@@ -380,7 +380,10 @@ def _train_run(cfg: TrainCfg, resume: bool) -> list[Path]:
         if resume and config.is_file():
             _keep_changed_config(config, plain, last.stem.removeprefix("model_"))
         _write_text(config, yaml.safe_dump(plain, sort_keys=False))
-        _write_text(log_dir / "version.txt", code_version())
+        version, now = log_dir / "version.txt", code_version()
+        if resume and version.is_file() and version.read_text() != now:  # the earlier iterations' code, kept
+            _write_text(version.with_name(f"version_until_{last.stem.removeprefix('model_')}.txt"), version.read_text())
+        _write_text(version, now)
     if rank == 0 and cfg.algorithm.mixed_precision == "auto":
         print(f"algorithm.mixed_precision=auto: {'bfloat16' if use_bfloat16('auto', device) else 'float32'} "
               f"updates on {device}")

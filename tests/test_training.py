@@ -433,6 +433,18 @@ def test_a_resume_with_changed_settings_says_so_and_keeps_the_earlier_config(tmp
     assert weight("config_until_1.yaml") == -0.5 and weight("config.yaml") == -1.0
 
 
+def test_a_resume_on_other_code_keeps_the_version_the_earlier_iterations_ran(tmp_path):
+    train(small_cfg(tmp_path))
+    run = tmp_path / "dreamflex"
+    current = (run / "version.txt").read_text()
+    train(small_cfg(tmp_path, max_iterations=3), resume=True)
+    assert not list(run.glob("version_until_*"))  # the same code: one version.txt
+    (run / "version.txt").write_text("legged_fault 0.1.0\ncommit 0123abc\n")  # as if trained on another commit
+    train(small_cfg(tmp_path, max_iterations=4), resume=True)
+    assert (run / "version_until_2.txt").read_text() == "legged_fault 0.1.0\ncommit 0123abc\n"
+    assert (run / "version.txt").read_text() == current
+
+
 def test_checkpoint_of_another_variant_or_layout_is_refused(tmp_path, capsys):
     cfg = small_cfg(tmp_path, "dreamflex")
     train(cfg)
